@@ -2,5 +2,6 @@
 pub mod admin_cli;
 pub mod cli;
 pub mod db;
+pub mod demo;
 pub mod tools;
 pub mod web;

@@ -235,7 +235,7 @@ on_both_engines!(
 );
 
 async fn demo_seeding_populates_the_product(app: &TestApp) {
-    bioglove::admin_cli::seed_demo(&app.db).await.unwrap();
+    bioglove::demo::seed(&app.db).await.unwrap();
     let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM evaluations")
         .fetch_one(app.db.pool())
         .await
@@ -250,7 +250,7 @@ async fn demo_seeding_populates_the_product(app: &TestApp) {
         "demo evaluations from the virtual glove carry raw logs"
     );
     // Seeding again keeps the data and issues new passwords.
-    bioglove::admin_cli::seed_demo(&app.db).await.unwrap();
+    bioglove::demo::seed(&app.db).await.unwrap();
     let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM evaluations")
         .fetch_one(app.db.pool())
         .await
