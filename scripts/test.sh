@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs every test of BioGlove, installing what it needs on a fresh Debian machine first:
 # Debian packages (PostgreSQL, Chromium + ChromeDriver, socat), the wasm32 target, a throwaway
-# PostgreSQL server on loopback. CI runs exactly this script (.ci/run).
+# PostgreSQL server on loopback; then checks formatting and lints (clippy, warnings are errors) and
+# runs the whole workspace's tests. CI runs exactly this script (.ci/run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -31,6 +32,13 @@ rustup target add wasm32-unknown-unknown
 # --- PostgreSQL on loopback ---------------------------------------------------------------------
 eval "$(scripts/pg-up.sh)"
 echo "== PostgreSQL for tests: $BIOGLOVE_TEST_PG_URL"
+
+# --- guardrails: formatting and lints ----------------------------------------------------------
+rustup component add rustfmt clippy >/dev/null 2>&1 || true
+echo "== cargo fmt --check"
+cargo fmt --all --check
+echo "== cargo clippy (workspace, all targets, warnings are errors)"
+cargo clippy --locked --workspace --all-targets -- -D warnings
 
 # --- build and test -----------------------------------------------------------------------------
 echo "== sensing core for wasm32-unknown-unknown"
