@@ -29,19 +29,19 @@ enum Command {
         which: BenchCommand,
     },
     /// The thesis's offline gain study (Madgwick β, Mahony Kp/Ki) on a stream with ground truth.
-    Tune(crate::tools::tune::TuneArgs),
+    Tune(bioglove_tools::tune::TuneArgs),
     /// Re-process a recorded stream or raw log: wrist angles per loop, evaluation maxima.
-    Replay(crate::tools::replay::ReplayArgs),
+    Replay(bioglove_tools::replay::ReplayArgs),
     /// Run a scenario of the virtual glove: its wire stream to a file, stdout or a live pty.
-    Simulate(crate::tools::simulate::SimulateArgs),
+    Simulate(bioglove_tools::simulate::SimulateArgs),
 }
 
 #[derive(Debug, Subcommand)]
 enum BenchCommand {
     /// Orientation filters on BROAD trials, scored with the BROAD error metric.
-    Broad(crate::tools::bench_broad::BenchBroadArgs),
+    Broad(bioglove_tools::bench_broad::BenchBroadArgs),
     /// Wrist-angle accuracy of both angle methods on the simulator's scenarios.
-    Sim(crate::tools::bench_sim::BenchSimArgs),
+    Sim(bioglove_tools::bench_sim::BenchSimArgs),
     /// Evaluation table of the web platform: filter and render one page, p50/p99.
     Table(crate::admin_cli::BenchTableArgs),
 }
@@ -58,12 +58,12 @@ pub fn run() -> anyhow::Result<()> {
         } => crate::admin_cli::bench_table(args),
         Command::Bench {
             which: BenchCommand::Broad(args),
-        } => crate::tools::bench_broad::run(&args),
+        } => bioglove_tools::bench_broad::run(&args),
         Command::Bench {
             which: BenchCommand::Sim(args),
-        } => crate::tools::bench_sim::run(&args),
-        Command::Tune(args) => crate::tools::tune::run(&args),
-        Command::Replay(args) => crate::tools::replay::run(&args),
-        Command::Simulate(args) => crate::tools::simulate::run(&args),
+        } => bioglove_tools::bench_sim::run(&args),
+        Command::Tune(args) => bioglove_tools::tune::run(&args),
+        Command::Replay(args) => bioglove_tools::replay::run(&args),
+        Command::Simulate(args) => bioglove_tools::simulate::run(&args),
     }
 }

@@ -101,7 +101,7 @@ fn simulated_evaluations(
     if scenarios.is_empty() || users.is_empty() {
         return Ok(out);
     }
-    let replay_args = crate::tools::replay::ReplayArgs {
+    let replay_args = bioglove_tools::replay::ReplayArgs {
         input: Default::default(),
         method: bioglove_core::wrist::AngleMethod::parse("default")?,
         filter: bioglove_core::fusion::FilterConfig::parse("default")?,
@@ -121,8 +121,8 @@ fn simulated_evaluations(
         };
         let sim = bioglove_sim::simulate(scenario, &config)?;
         let raw = sim.raw_log();
-        let decoded = crate::tools::replay::decode_input(&raw, 22.0)?;
-        let m = crate::tools::replay::replay(&decoded, &replay_args, &mut std::io::sink())?;
+        let decoded = bioglove_tools::replay::decode_input(&raw, 22.0)?;
+        let m = bioglove_tools::replay::replay(&decoded, &replay_args, &mut std::io::sink())?;
         let base = demo::evaluation(rng, now_ms, 365 * 86_400_000, 60);
         // The thesis's file name: `patientID ddmmyyyy hhmmss`.
         let when = time::OffsetDateTime::from_unix_timestamp(base.recorded_at / 1000)

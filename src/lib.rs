@@ -1,7 +1,7 @@
-//! BioGlove: the server, the serial bridge and the command-line tools in one binary.
+//! BioGlove: the web server and the `bioglove` command line; the research tools it runs live in
+//! the `bioglove-tools` crate.
 pub mod admin_cli;
 pub mod cli;
 pub mod db;
 pub mod demo;
-pub mod tools;
 pub mod web;

@@ -2,7 +2,7 @@
 
 use plotters::prelude::*;
 
-use crate::tools::stats::BlandAltman;
+use crate::stats::BlandAltman;
 
 const SIZE: (u32, u32) = (900, 560);
 const COLOURS: [RGBColor; 3] = [

@@ -5,7 +5,7 @@
 use std::io::Write as _;
 use std::path::PathBuf;
 
-use crate::tools::args::{LimbArg, PlacementArg};
+use crate::args::{LimbArg, PlacementArg};
 use anyhow::{Context, bail};
 use bioglove_core::ImuId;
 use bioglove_core::protocol::FramePrecision;

@@ -22,9 +22,9 @@ use bioglove_sim::scenario::LEAD_IN_S;
 use bioglove_sim::{MagneticDisturbance, Scenario, SimConfig, TruthRow, simulate};
 use serde::Serialize;
 
-use crate::tools::args::{LimbArg, PlacementArg};
-use crate::tools::stats::{self, wrap_deg};
-use crate::tools::tune::grid::parallel_map;
+use crate::args::{LimbArg, PlacementArg};
+use crate::stats::{self, wrap_deg};
+use crate::tune::grid::parallel_map;
 
 /// Scenarios left out by default: `metal_instrument` is `flexion_palm_down` with a disturbance,
 /// which the `magnetic_disturbance` condition applies to every scenario anyway.

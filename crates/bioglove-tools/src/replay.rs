@@ -18,7 +18,7 @@
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use crate::tools::args::{LimbArg, PlacementArg};
+use crate::args::{LimbArg, PlacementArg};
 use anyhow::{Context, bail};
 use bioglove_core::fusion::FilterConfig;
 use bioglove_core::protocol::{Decoder, DecoderStats, Event, MAX_FRAME_LEN, encode_sample};

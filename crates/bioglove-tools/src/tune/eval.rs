@@ -6,7 +6,7 @@ use bioglove_core::fusion::{FilterConfig, ImuTracker};
 use bioglove_core::{DeviceProfile, ImuSample};
 use serde::Serialize;
 
-use crate::tools::stats::{self, wrap_deg};
+use crate::stats::{self, wrap_deg};
 
 /// Names of the three compared angles, in the order used in every array here.
 pub const ANGLES: [&str; 3] = ["roll", "pitch", "yaw"];

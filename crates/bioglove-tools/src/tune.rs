@@ -30,7 +30,7 @@ use serde_json::json;
 
 use self::eval::{ANGLES, Dataset, Metrics, OffsetMode, pool};
 use self::grid::{GainRange, parallel_map};
-use crate::tools::stats::{self, BlandAltman, wrap_deg};
+use crate::stats::{self, BlandAltman, wrap_deg};
 
 /// Which filters to sweep.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -653,12 +653,12 @@ fn load_dataset(
 ) -> anyhow::Result<(
     Dataset,
     (
-        crate::tools::replay::InputKind,
+        crate::replay::InputKind,
         bioglove_core::protocol::DecoderStats,
     ),
     f64,
 )> {
-    let input = crate::tools::replay::read_input(path, args.rate)?;
+    let input = crate::replay::read_input(path, args.rate)?;
     for w in &input.warnings {
         eprintln!("warning: {}: {w}", path.display());
     }
@@ -680,7 +680,7 @@ fn load_dataset(
     // times by nearness, they would pair the frames of an unrelated recording without a word.
     // Such a truth lists which frames arrived, so only an equal frame count may pair them.
     let synthetic_times = args.fixed_dt.is_some()
-        || (input.kind == crate::tools::replay::InputKind::Stream && truth.has_receive_times(imu));
+        || (input.kind == crate::replay::InputKind::Stream && truth.has_receive_times(imu));
     let aligned = truth
         .align(imu, &samples, synthetic_times)
         .with_context(|| format!("pairing {} with {}", path.display(), truth_path.display()))?;
