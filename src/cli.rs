@@ -34,6 +34,8 @@ enum Command {
     Replay(crate::tools::replay::ReplayArgs),
     /// Run a scenario of the virtual glove: its wire stream to a file, stdout or a live pty.
     Simulate(crate::tools::simulate::SimulateArgs),
+    /// Serve the glove on a serial port to the evaluation page, as a WebSocket on loopback.
+    Bridge(crate::bridge::BridgeArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -65,5 +67,6 @@ pub fn run() -> anyhow::Result<()> {
         Command::Tune(args) => crate::tools::tune::run(&args),
         Command::Replay(args) => crate::tools::replay::run(&args),
         Command::Simulate(args) => crate::tools::simulate::run(&args),
+        Command::Bridge(args) => crate::bridge::run(args),
     }
 }
