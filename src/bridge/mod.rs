@@ -82,7 +82,7 @@ pub struct BridgeArgs {
     /// Loopback address and port of the WebSocket (port 0: any free port; the URL is printed).
     #[arg(long, default_value = "127.0.0.1:8765")]
     pub bind: SocketAddr,
-    /// Origin (scheme://host[:port]) of the BioGlove server whose evaluation page may connect;
+    /// Origin (`scheme://host[:port]`) of the BioGlove server whose evaluation page may connect;
     /// repeat for several.
     #[arg(long, required = true)]
     pub allow_origin: Vec<String>,
