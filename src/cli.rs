@@ -34,6 +34,8 @@ enum Command {
     Replay(bioglove_tools::replay::ReplayArgs),
     /// Run a scenario of the virtual glove: its wire stream to a file, stdout or a live pty.
     Simulate(bioglove_tools::simulate::SimulateArgs),
+    /// Serve the glove on a serial port to the evaluation page, as a WebSocket on loopback.
+    Bridge(crate::bridge::BridgeArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -65,5 +67,6 @@ pub fn run() -> anyhow::Result<()> {
         Command::Tune(args) => bioglove_tools::tune::run(&args),
         Command::Replay(args) => bioglove_tools::replay::run(&args),
         Command::Simulate(args) => bioglove_tools::simulate::run(&args),
+        Command::Bridge(args) => crate::bridge::run(args),
     }
 }
