@@ -20,6 +20,6 @@ WORKDIR /data
 VOLUME ["/data"]
 ENV BIOGLOVE_BIND=0.0.0.0:8080 \
     BIOGLOVE_DATABASE_URL=sqlite:///data/bioglove.db \
-    RUST_LOG=info
+    BIOGLOVE_LOG=info
 EXPOSE 8080
 CMD ["bioglove", "serve"]
