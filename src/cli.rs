@@ -1,5 +1,11 @@
-//! Command line: `bioglove <command>`.
-use clap::{Parser, Subcommand};
+//! Command line: `bioglove <command>`, and the arguments of the web platform's commands.
+use crate::config::{
+    DEFAULT_BIND, DEFAULT_DATABASE_URL, DEFAULT_ONE_TIME_PASSWORD_HOURS,
+    DEFAULT_SESSION_IDLE_HOURS, HOURS, Settings,
+};
+use anyhow::Context as _;
+use clap::{Args, Parser, Subcommand};
+use std::net::SocketAddr;
 
 /// BioGlove: wrist range-of-motion evaluations from a two-IMU glove.
 #[derive(Debug, Parser)]
@@ -12,16 +18,16 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Run the web server.
-    Serve(crate::admin_cli::ServeArgs),
+    Serve(ServeArgs),
     /// Manage institutions.
     Institution {
         #[command(subcommand)]
-        cmd: crate::admin_cli::InstitutionCommand,
+        cmd: InstitutionCommand,
     },
     /// Manage user accounts.
     User {
         #[command(subcommand)]
-        cmd: crate::admin_cli::UserCommand,
+        cmd: UserCommand,
     },
     /// Benchmarks of the sensing core.
     Bench {
@@ -43,19 +49,35 @@ enum BenchCommand {
     /// Wrist-angle accuracy of both angle methods on the simulator's scenarios.
     Sim(crate::tools::bench_sim::BenchSimArgs),
     /// Evaluation table of the web platform: filter and render one page, p50/p99.
-    Table(crate::admin_cli::BenchTableArgs),
+    Table(BenchTableArgs),
 }
 
 /// Parses the command line and runs the chosen command.
 pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Serve(args) => crate::admin_cli::serve(args),
-        Command::Institution { cmd } => crate::admin_cli::institution(cmd),
-        Command::User { cmd } => crate::admin_cli::user(cmd),
+        Command::Serve(args) => block_on(crate::web::startup::serve(args.settings(), args.demo)),
+        Command::Institution {
+            cmd: InstitutionCommand::Create { name, db },
+        } => block_on(crate::accounts::create_institution(&db.database_url, &name)),
+        Command::Institution {
+            cmd: InstitutionCommand::List { db },
+        } => block_on(crate::accounts::list_institutions(&db.database_url)),
+        Command::User {
+            cmd: UserCommand::Create(a),
+        } => {
+            // Wrong names are reported before the password is asked for.
+            let account = a.account()?;
+            let password = crate::accounts::read_password()?;
+            block_on(account.create(&a.db.database_url, &password))
+        }
         Command::Bench {
-            which: BenchCommand::Table(args),
-        } => crate::admin_cli::bench_table(args),
+            which: BenchCommand::Table(a),
+        } => block_on(crate::bench::table::run(
+            a.rows,
+            a.iterations,
+            a.database_url,
+        )),
         Command::Bench {
             which: BenchCommand::Broad(args),
         } => crate::tools::bench_broad::run(&args),
@@ -65,5 +87,232 @@ pub fn run() -> anyhow::Result<()> {
         Command::Tune(args) => crate::tools::tune::run(&args),
         Command::Replay(args) => crate::tools::replay::run(&args),
         Command::Simulate(args) => crate::tools::simulate::run(&args),
+    }
+}
+
+/// Runs an async command of the web platform to its end.
+fn block_on(command: impl Future<Output = anyhow::Result<()>>) -> anyhow::Result<()> {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")?
+        .block_on(command)
+}
+
+/// Where the database is (shared by every web platform command).
+#[derive(Debug, Clone, Args)]
+pub struct DbArgs {
+    /// Database URL: `sqlite://FILE` (created when missing) or `postgres://USER@HOST/DB`.
+    #[arg(long, env = "BIOGLOVE_DATABASE_URL", default_value = DEFAULT_DATABASE_URL, hide_env_values = true)]
+    pub database_url: String,
+}
+
+/// `bioglove serve`.
+#[derive(Debug, Clone, Args)]
+pub struct ServeArgs {
+    /// Address and port to listen on.
+    #[arg(long, env = "BIOGLOVE_BIND", default_value = DEFAULT_BIND)]
+    pub bind: SocketAddr,
+    #[command(flatten)]
+    pub db: DbArgs,
+    /// Mark the session cookie Secure and send HSTS (set when users reach the server over HTTPS).
+    #[arg(long, env = "BIOGLOVE_SECURE_COOKIES")]
+    pub secure_cookies: bool,
+    /// Trust the client address in X-Forwarded-For, its last entry (only behind your own reverse
+    /// proxy, which appends it).
+    #[arg(long, env = "BIOGLOVE_TRUST_PROXY")]
+    pub trust_proxy: bool,
+    /// Hours of inactivity after which a session ends.
+    #[arg(long, env = "BIOGLOVE_SESSION_IDLE_HOURS", default_value_t = DEFAULT_SESSION_IDLE_HOURS, value_parser = clap::value_parser!(i64).range(HOURS))]
+    pub session_idle_hours: i64,
+    /// Hours for which a one-time password from an administrator's reset can sign in.
+    #[arg(long, env = "BIOGLOVE_ONE_TIME_PASSWORD_HOURS", default_value_t = DEFAULT_ONE_TIME_PASSWORD_HOURS, value_parser = clap::value_parser!(i64).range(HOURS))]
+    pub one_time_password_hours: i64,
+    /// Seed a demo institution, an administrator and two clinicians with random passwords (printed
+    /// once) and a few hundred evaluations.
+    #[arg(long)]
+    pub demo: bool,
+}
+
+impl ServeArgs {
+    /// The server's settings: these flags, the defaults of [`Settings::new`] for the rest.
+    pub fn settings(&self) -> Settings {
+        Settings {
+            secure_cookies: self.secure_cookies,
+            trust_proxy: self.trust_proxy,
+            session_idle_hours: self.session_idle_hours,
+            one_time_password_hours: self.one_time_password_hours,
+            ..Settings::new(self.bind, self.db.database_url.clone())
+        }
+    }
+}
+
+/// `bioglove institution …`.
+#[derive(Debug, Subcommand)]
+pub enum InstitutionCommand {
+    /// Add an institution.
+    Create {
+        /// Its name (unique, ignoring case).
+        name: String,
+        #[command(flatten)]
+        db: DbArgs,
+    },
+    /// List institutions.
+    List {
+        #[command(flatten)]
+        db: DbArgs,
+    },
+}
+
+/// `bioglove user …`.
+#[derive(Debug, Subcommand)]
+pub enum UserCommand {
+    /// Create an active account; the password is read from standard input (or asked for on a
+    /// terminal).
+    Create(UserCreateArgs),
+}
+
+/// Arguments of `user create`.
+#[derive(Debug, Args)]
+pub struct UserCreateArgs {
+    /// Sign-in name.
+    #[arg(long)]
+    pub username: String,
+    /// Institution name (must exist; optional for administrators).
+    #[arg(long)]
+    pub institution: Option<String>,
+    /// Given name.
+    #[arg(long, default_value = "")]
+    pub first_name: String,
+    /// Family name.
+    #[arg(long, default_value = "")]
+    pub last_name: String,
+    /// Make the account an administrator.
+    #[arg(long)]
+    pub admin: bool,
+    #[command(flatten)]
+    pub db: DbArgs,
+}
+
+impl UserCreateArgs {
+    /// The account to create, its names checked.
+    pub fn account(&self) -> anyhow::Result<crate::accounts::NewAccount> {
+        crate::accounts::NewAccount::new(
+            &self.username,
+            self.institution.clone(),
+            &self.first_name,
+            &self.last_name,
+            self.admin,
+        )
+    }
+}
+
+/// Arguments of `bench table`.
+#[derive(Debug, Args)]
+pub struct BenchTableArgs {
+    /// Evaluations to seed.
+    #[arg(long, default_value_t = 100_000)]
+    pub rows: usize,
+    /// Timed requests per scenario.
+    #[arg(long, default_value_t = 200)]
+    pub iterations: usize,
+    /// Database URL; a fresh SQLite file in a temporary directory when absent. Use an empty
+    /// PostgreSQL database: the benchmark adds rows to it.
+    #[arg(long)]
+    pub database_url: Option<String>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory as _;
+
+    /// Every environment variable that some command's flag reads.
+    fn flag_env_vars(cmd: &clap::Command, out: &mut Vec<String>) {
+        for arg in cmd.get_arguments() {
+            if let Some(env) = arg.get_env() {
+                out.push(env.to_string_lossy().into_owned());
+            }
+        }
+        for sub in cmd.get_subcommands() {
+            flag_env_vars(sub, out);
+        }
+    }
+
+    /// The variables set by the `ENV` instructions of a Dockerfile (`ENV A=1 B=2`, `ENV A 1`,
+    /// continued over lines with `\`).
+    fn dockerfile_env_vars(dockerfile: &str) -> Vec<String> {
+        let joined = dockerfile.replace("\\\n", " ");
+        let mut vars = Vec::new();
+        for line in joined.lines() {
+            let mut words = line.split_whitespace();
+            if !words.next().is_some_and(|w| w.eq_ignore_ascii_case("ENV")) {
+                continue;
+            }
+            let rest: Vec<&str> = words.collect();
+            if rest.first().is_some_and(|w| !w.contains('=')) {
+                vars.push(rest[0].to_owned());
+            } else {
+                vars.extend(
+                    rest.iter()
+                        .filter_map(|w| w.split_once('='))
+                        .map(|(k, _)| k.to_owned()),
+                );
+            }
+        }
+        vars
+    }
+
+    #[test]
+    fn the_dockerfile_sets_only_variables_the_binary_reads() {
+        let mut read = vec![crate::config::LOG_ENV.to_owned()];
+        flag_env_vars(&Cli::command(), &mut read);
+        read.sort();
+        read.dedup();
+        let dockerfile = include_str!("../Dockerfile");
+        let set = dockerfile_env_vars(dockerfile);
+        assert!(
+            set.len() >= 3,
+            "the Dockerfile's ENV was not understood: {set:?}"
+        );
+        for var in &set {
+            assert!(
+                read.contains(var),
+                "the Dockerfile sets {var}, which the binary never reads (it reads {read:?})"
+            );
+        }
+        assert!(
+            set.iter().any(|v| v == crate::config::LOG_ENV),
+            "the image sets its log level"
+        );
+    }
+
+    #[test]
+    fn dockerfile_env_forms_are_understood() {
+        let vars = dockerfile_env_vars("FROM x\nENV A=1 \\\n    B=\"two\"\nenv C 3 4\nRUN ENV=x\n");
+        assert_eq!(vars, ["A", "B", "C"]);
+    }
+
+    #[test]
+    fn serve_flags_become_the_settings() {
+        let cli = Cli::try_parse_from([
+            "bioglove",
+            "serve",
+            "--bind",
+            "0.0.0.0:9000",
+            "--trust-proxy",
+            "--session-idle-hours",
+            "2",
+        ])
+        .unwrap();
+        let Command::Serve(args) = cli.command else {
+            panic!("not serve")
+        };
+        let s = args.settings();
+        assert_eq!(s.bind, "0.0.0.0:9000".parse().unwrap());
+        assert!(s.trust_proxy && !s.secure_cookies);
+        assert_eq!(s.session_idle_hours, 2);
+        assert_eq!(s.one_time_password_hours, DEFAULT_ONE_TIME_PASSWORD_HOURS);
+        assert!(Cli::try_parse_from(["bioglove", "serve", "--session-idle-hours", "0"]).is_err());
     }
 }

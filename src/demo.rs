@@ -2,7 +2,7 @@
 //! virtual glove.
 
 use crate::db::{Db, demo, evaluations, institutions, users};
-use crate::web::password::Passwords;
+use crate::password::Passwords;
 
 /// Seeds the demo: an institution, an administrator and two clinicians with fresh random
 /// passwords (printed once), and 300 evaluations when the demo institution has none.
@@ -21,7 +21,7 @@ pub async fn seed(db: &Db) -> anyhow::Result<()> {
     let mut ids = Vec::new();
     println!("Demo accounts (passwords are shown only now):");
     for (username, first, last, admin) in people {
-        let pw = crate::web::password::one_time_password();
+        let pw = crate::random::one_time_password();
         let hash = passwords.hash(&pw).await?;
         let id = match users::find_by_username(db, username).await? {
             Some(u) => {
@@ -57,8 +57,7 @@ pub async fn seed(db: &Db) -> anyhow::Result<()> {
             .fetch_one(db.pool())
             .await?;
     if existing == 0 {
-        let mut rng =
-            demo::Rng::seeded(u64::from_le_bytes(crate::web::password::random_bytes::<8>()));
+        let mut rng = demo::Rng::seeded(u64::from_le_bytes(crate::random::bytes::<8>()));
         let now = crate::db::now_ms();
         let simulated = simulated_evaluations(&ids, &mut rng, now, DEMO_SIMULATED)?;
         let rows: Vec<_> = (simulated.len()..DEMO_EVALUATIONS)

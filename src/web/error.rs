@@ -1,8 +1,20 @@
-//! The one error type of the web handlers and how it answers.
+//! The one error type of the web handlers, and the layer that gives it a face.
+//!
+//! A handler answers an [`AppError`] as a value: its response carries the error and no body yet.
+//! [`render_errors`], one layer around every route, logs it (once, inside the request's span,
+//! which carries the request id) and renders it for whoever asked: an error page, a message in
+//! the page's message area for htmx, or a problem document ([`Problem`]) under `/api/`.
 
+use super::flash::Flash;
+use super::htmx::is_htmx;
+use super::problem::Problem;
 use askama::Template;
-use axum::http::StatusCode;
+use axum::extract::Request;
+use axum::http::{HeaderValue, StatusCode};
+use axum::middleware::Next;
 use axum::response::{Html, IntoResponse, Response};
+use std::sync::Arc;
+use tower_http::request_id::RequestId;
 
 /// What went wrong in a request. Each variant answers with its own status and a message that is
 /// safe to show; internal causes are logged, never sent.
@@ -20,7 +32,7 @@ pub enum AppError {
     /// 400: the request itself is malformed.
     #[error("{0}")]
     BadRequest(String),
-    /// 500: anything else; the cause is logged with a reference shown to the user.
+    /// 500: anything else; the cause is logged, the user sees the request id.
     #[error("internal error")]
     Internal(#[from] anyhow::Error),
 }
@@ -31,11 +43,75 @@ impl From<sqlx::Error> for AppError {
     }
 }
 
-/// Attached to error responses so that the htmx middleware can turn them into a toast.
+impl From<tower_sessions::session::Error> for AppError {
+    fn from(e: tower_sessions::session::Error) -> Self {
+        AppError::Internal(e.into())
+    }
+}
+
+impl From<askama::Error> for AppError {
+    fn from(e: askama::Error) -> Self {
+        AppError::Internal(e.into())
+    }
+}
+
+/// What the user is told about an internal error.
+const INTERNAL_MESSAGE: &str = "The server could not complete this request. Please try again; if it keeps happening, give this reference to your administrator.";
+
+impl AppError {
+    /// The HTTP status.
+    pub fn status(&self) -> StatusCode {
+        match self {
+            AppError::NotFound => StatusCode::NOT_FOUND,
+            AppError::Forbidden | AppError::Csrf => StatusCode::FORBIDDEN,
+            AppError::BadRequest(_) => StatusCode::BAD_REQUEST,
+            AppError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+        }
+    }
+
+    /// Heading of the error page.
+    fn title(&self) -> &'static str {
+        match self {
+            AppError::NotFound => "Not found",
+            AppError::Forbidden => "Access denied",
+            AppError::Csrf => "Form expired",
+            AppError::BadRequest(_) => "Bad request",
+            AppError::Internal(_) => "Something went wrong",
+        }
+    }
+
+    /// The message shown to the user (never an internal cause).
+    pub fn message(&self) -> String {
+        match self {
+            AppError::Internal(_) => INTERNAL_MESSAGE.to_owned(),
+            other => other.to_string(),
+        }
+    }
+
+    /// The error as a problem document (the API's face).
+    pub fn problem(&self) -> Problem {
+        Problem::new(self.status()).with_detail(self.message())
+    }
+}
+
+/// The error a response stands for, until [`render_errors`] renders it.
 #[derive(Clone, Debug)]
-pub struct ErrorInfo {
-    /// The message shown to the user.
-    pub message: String,
+struct Failure(Arc<AppError>);
+
+impl IntoResponse for AppError {
+    fn into_response(self) -> Response {
+        let mut resp = self.status().into_response();
+        resp.extensions_mut().insert(Failure(Arc::new(self)));
+        resp
+    }
+}
+
+/// Renders a template, or the error page when rendering fails.
+pub fn render<T: Template>(t: &T) -> Response {
+    match t.render() {
+        Ok(html) => Html(html).into_response(),
+        Err(e) => AppError::from(e).into_response(),
+    }
 }
 
 #[derive(Template)]
@@ -43,54 +119,236 @@ pub struct ErrorInfo {
 struct ErrorPage<'a> {
     status: u16,
     title: &'a str,
-    message: &'a str,
-    reference: Option<&'a str>,
+    flash: Flash,
+    request_id: Option<&'a str>,
 }
 
-/// Renders a template, or a bare 500 when rendering fails (logged).
-pub fn render<T: Template>(t: &T) -> Response {
-    match t.render() {
-        Ok(html) => Html(html).into_response(),
-        Err(e) => {
-            tracing::error!(error = %e, "template rendering failed");
-            (StatusCode::INTERNAL_SERVER_ERROR, "Internal error").into_response()
+/// Who an error is rendered for.
+enum Face {
+    /// A browser opening a page: the error page.
+    Page,
+    /// htmx swapping a part of the page: a message in the page's message area.
+    Htmx,
+    /// A program using the API: a problem document.
+    Api,
+}
+
+/// The layer that logs and renders every [`AppError`] (see the module documentation). Headers the
+/// inner layers set on the failed response (a new session cookie, for instance) are kept.
+pub async fn render_errors(req: Request, next: Next) -> Response {
+    let path = req.uri().path().to_owned();
+    let face = if path == "/api" || path.starts_with("/api/") {
+        Face::Api
+    } else if is_htmx(req.headers()) {
+        Face::Htmx
+    } else {
+        Face::Page
+    };
+    let request_id = req
+        .extensions()
+        .get::<RequestId>()
+        .and_then(|id| id.header_value().to_str().ok())
+        .map(str::to_owned);
+    let resp = next.run(req).await;
+    let Some(Failure(error)) = resp.extensions().get::<Failure>().cloned() else {
+        return resp;
+    };
+    log(&error);
+    let (mut parts, _) = resp.into_parts();
+    parts.extensions.remove::<Failure>();
+    let face = match face {
+        Face::Api => error
+            .problem()
+            .with_instance(path)
+            .with_request_id(request_id)
+            .into_response(),
+        Face::Htmx => htmx_message(&error, request_id.as_deref()),
+        Face::Page => error_page(&error, request_id.as_deref()),
+    };
+    let (face, body) = face.into_parts();
+    parts.headers.extend(face.headers);
+    Response::from_parts(parts, body)
+}
+
+fn log(error: &AppError) {
+    match error {
+        AppError::Internal(cause) => {
+            tracing::error!(status = 500, error = %format!("{cause:#}"), "request failed");
+        }
+        other => {
+            tracing::debug!(status = other.status().as_u16(), reason = %other, "request refused");
         }
     }
 }
 
-impl IntoResponse for AppError {
-    fn into_response(self) -> Response {
-        let (status, title) = match &self {
-            AppError::NotFound => (StatusCode::NOT_FOUND, "Not found"),
-            AppError::Forbidden => (StatusCode::FORBIDDEN, "Access denied"),
-            AppError::Csrf => (StatusCode::FORBIDDEN, "Form expired"),
-            AppError::BadRequest(_) => (StatusCode::BAD_REQUEST, "Bad request"),
-            AppError::Internal(_) => (StatusCode::INTERNAL_SERVER_ERROR, "Something went wrong"),
-        };
-        let (message, reference) = match &self {
-            AppError::Internal(e) => {
-                let reference = super::password::random_hex::<4>();
-                tracing::error!(reference = %reference, error = %format!("{e:#}"), "request failed");
-                (
-                    "The server could not complete this request. Please try again; if it keeps happening, give this reference to your administrator.".to_owned(),
-                    Some(reference),
-                )
+fn error_page(error: &AppError, request_id: Option<&str>) -> Response {
+    let page = ErrorPage {
+        status: error.status().as_u16(),
+        title: error.title(),
+        flash: Flash::error(error.message()),
+        request_id,
+    };
+    match page.render() {
+        Ok(html) => Html(html).into_response(),
+        Err(e) => {
+            // Not an AppError: this is the renderer of those.
+            tracing::error!(error = %e, "rendering the error page failed");
+            "Internal error".into_response()
+        }
+    }
+}
+
+/// For htmx: the message, put in the page's message area instead of the request's target.
+fn htmx_message(error: &AppError, request_id: Option<&str>) -> Response {
+    let text = match (error, request_id) {
+        (AppError::Internal(_), Some(id)) => format!("{} (reference {id})", error.message()),
+        _ => error.message(),
+    };
+    let html = Flash::error(text).render().unwrap_or_default();
+    let mut resp = Html(html).into_response();
+    let h = resp.headers_mut();
+    h.insert("hx-retarget", HeaderValue::from_static("#messages"));
+    h.insert("hx-reswap", HeaderValue::from_static("innerHTML"));
+    resp
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use axum::Router;
+    use axum::body::Body;
+    use axum::http::header;
+    use axum::routing::get;
+    use tower::ServiceExt as _;
+    use tower_http::request_id::{MakeRequestUuid, SetRequestIdLayer};
+
+    const HTML: &str = "text/html; charset=utf-8";
+
+    fn app() -> Router {
+        Router::new()
+            .route("/page", get(|| async { AppError::NotFound }))
+            .route(
+                "/boom",
+                get(|| async { AppError::Internal(anyhow::anyhow!("disk on fire")) }),
+            )
+            .route("/api/v1/secret", get(|| async { AppError::Forbidden }))
+            .route(
+                "/with-cookie",
+                get(|| async { ([(header::SET_COOKIE, "s=1")], AppError::Csrf) }),
+            )
+            .route("/fine", get(|| async { "ok" }))
+            .fallback(|| async { AppError::NotFound })
+            .layer(axum::middleware::from_fn(render_errors))
+            .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
+    }
+
+    async fn send(
+        path: &str,
+        headers: &[(&str, &str)],
+    ) -> (StatusCode, axum::http::HeaderMap, String) {
+        let mut req = Request::get(path);
+        for (k, v) in headers {
+            req = req.header(*k, *v);
+        }
+        let resp = app()
+            .oneshot(req.body(Body::empty()).unwrap())
+            .await
+            .unwrap();
+        let (parts, body) = resp.into_parts();
+        let body = axum::body::to_bytes(body, 1 << 20).await.unwrap();
+        (
+            parts.status,
+            parts.headers,
+            String::from_utf8(body.to_vec()).unwrap(),
+        )
+    }
+
+    #[tokio::test]
+    async fn a_page_gets_the_error_page_with_the_request_id() {
+        let (status, h, body) = send("/page", &[("x-request-id", "req-1")]).await;
+        assert_eq!(status, StatusCode::NOT_FOUND);
+        assert_eq!(h[header::CONTENT_TYPE], HTML);
+        assert!(body.contains("<h1>Not found</h1>"), "{body}");
+        assert!(body.contains("Reference: <code>req-1</code>"), "{body}");
+        // Without an id from the client, the layer makes a UUID.
+        let (_, _, body) = send("/boom", &[]).await;
+        assert!(body.contains("give this reference"), "{body}");
+        assert!(!body.contains("disk on fire"), "the cause is never sent");
+        let id = body
+            .split("<code>")
+            .nth(1)
+            .unwrap()
+            .split('<')
+            .next()
+            .unwrap();
+        assert!(uuid::Uuid::parse_str(id).is_ok(), "{id}");
+    }
+
+    #[tokio::test]
+    async fn htmx_gets_a_message_in_the_message_area() {
+        let (status, h, body) = send(
+            "/boom",
+            &[("hx-request", "true"), ("x-request-id", "req-2")],
+        )
+        .await;
+        assert_eq!(status, StatusCode::INTERNAL_SERVER_ERROR);
+        assert_eq!(h["hx-retarget"], "#messages");
+        assert_eq!(h["hx-reswap"], "innerHTML");
+        assert!(
+            body.starts_with("<p class=\"flash error\" role=\"alert\">"),
+            "{body}"
+        );
+        assert!(body.contains("(reference req-2)"), "{body}");
+        // A history restore wants the whole page.
+        let (_, h, body) = send(
+            "/page",
+            &[
+                ("hx-request", "true"),
+                ("hx-history-restore-request", "true"),
+            ],
+        )
+        .await;
+        assert!(h.get("hx-retarget").is_none());
+        assert!(body.contains("<html"));
+    }
+
+    #[tokio::test]
+    async fn the_api_gets_problem_json() {
+        let (status, h, body) = send(
+            "/api/v1/secret",
+            &[("x-request-id", "req-3"), ("hx-request", "true")],
+        )
+        .await;
+        assert_eq!(status, StatusCode::FORBIDDEN);
+        assert_eq!(h[header::CONTENT_TYPE], super::super::problem::PROBLEM_JSON);
+        let p: Problem = serde_json::from_str(&body).unwrap();
+        assert_eq!(
+            p,
+            Problem {
+                problem_type: "about:blank".into(),
+                title: "Forbidden".into(),
+                status: 403,
+                detail: Some("You do not have access to this page".into()),
+                instance: Some("/api/v1/secret".into()),
+                request_id: Some("req-3".into()),
             }
-            other => (other.to_string(), None),
-        };
-        let mut resp = render(&ErrorPage {
-            status: status.as_u16(),
-            title,
-            message: &message,
-            reference: reference.as_deref(),
-        });
-        *resp.status_mut() = status;
-        resp.extensions_mut().insert(ErrorInfo {
-            message: match reference {
-                Some(r) => format!("{message} (reference {r})"),
-                None => message,
-            },
-        });
-        resp
+        );
+        let (status, h, body) = send("/api/v1/nothing-here", &[]).await;
+        assert_eq!(status, StatusCode::NOT_FOUND);
+        assert_eq!(h[header::CONTENT_TYPE], super::super::problem::PROBLEM_JSON);
+        assert!(
+            body.contains("\"instance\":\"/api/v1/nothing-here\""),
+            "{body}"
+        );
+    }
+
+    #[tokio::test]
+    async fn headers_of_the_failed_response_are_kept_and_other_answers_untouched() {
+        let (status, h, body) = send("/with-cookie", &[]).await;
+        assert_eq!(status, StatusCode::FORBIDDEN);
+        assert_eq!(h[header::SET_COOKIE], "s=1");
+        assert!(body.contains("This form has expired"));
+        let (status, _, body) = send("/fine", &[]).await;
+        assert_eq!((status, body.as_str()), (StatusCode::OK, "ok"));
     }
 }

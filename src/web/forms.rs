@@ -20,10 +20,8 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequest<S> for Form<T> {
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
         match axum::Form::<T>::from_request(req, state).await {
             Ok(axum::Form(v)) => Ok(Form(v)),
-            Err(e) => {
-                tracing::debug!(error = %e, "unreadable form");
-                Err(AppError::BadRequest(UNREADABLE.into()))
-            }
+            // Logged (once) by the error layer, like every error.
+            Err(_) => Err(AppError::BadRequest(UNREADABLE.into())),
         }
     }
 }
@@ -38,10 +36,7 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequestParts<S> for Query<T> {
     async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
         match axum::extract::Query::<T>::from_request_parts(parts, state).await {
             Ok(axum::extract::Query(v)) => Ok(Query(v)),
-            Err(e) => {
-                tracing::debug!(error = %e, "unreadable query string");
-                Err(AppError::BadRequest(UNREADABLE.into()))
-            }
+            Err(_) => Err(AppError::BadRequest(UNREADABLE.into())),
         }
     }
 }

@@ -1,19 +1,20 @@
 //! The web platform (SPEC §7): accounts, institutions, evaluations, user and administrator pages,
-//! server-rendered with askama and htmx.
+//! server-rendered with askama and htmx. Errors are rendered by [`error::render_errors`]: pages
+//! get HTML, the API (under `/api/`) problem documents.
 
 pub mod assets;
-pub mod bench;
-pub mod config;
+pub mod auth;
+pub mod client_ip;
+pub mod context;
 pub mod error;
+pub mod flash;
 pub mod forms;
-pub mod middleware;
-pub mod password;
+pub mod htmx;
+pub mod problem;
 pub mod routes;
-pub mod session;
+pub mod security_headers;
 pub mod startup;
 pub mod state;
-pub mod throttle;
 pub mod views;
 
-pub use config::Settings;
 pub use startup::Application;

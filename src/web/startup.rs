@@ -1,14 +1,18 @@
-//! Building and running the server.
+//! Building and running the server, and `bioglove serve`.
 
-use super::config::Settings;
-use super::middleware;
-use super::password::Passwords;
+use super::auth::{csrf, session};
 use super::state::AppState;
-use crate::db::Db;
+use super::{error, security_headers};
+use crate::config::{DEFAULT_LOG_FILTER, LOG_ENV, Settings};
 use crate::db::sessions::DbSessionStore;
+use crate::db::{Db, users};
+use crate::password::Passwords;
 use axum::Router;
+use axum::http::Request;
 use std::net::SocketAddr;
 use tokio::net::TcpListener;
+use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
+use tower_http::trace::TraceLayer;
 use tower_sessions::cookie::SameSite;
 use tower_sessions::{Expiry, SessionManagerLayer};
 
@@ -35,24 +39,75 @@ pub fn router(state: AppState) -> Router {
         .with_expiry(Expiry::OnInactivity(
             tower_sessions::cookie::time::Duration::hours(state.settings.session_idle_hours),
         ));
-    // Layers run outside-in from the last one: headers, session, user, htmx errors, CSRF.
+    // Layers run outside-in from the last one: session, user, CSRF.
     let pages = super::routes::router()
-        .layer(axum::middleware::from_fn(middleware::verify_csrf))
-        .layer(axum::middleware::from_fn(middleware::htmx_errors))
+        .layer(axum::middleware::from_fn(csrf::verify_csrf))
         .layer(axum::middleware::from_fn_with_state(
-            state.clone(),
-            middleware::load_user,
+            state.db.clone(),
+            session::load_user,
         ))
         .layer(sessions);
-    // Static files need no session: no database work for them.
+    // Static files need no session: no database work for them. Outermost: a request id (the
+    // client's or a new UUID) on the request, on every log line of its span and on the response;
+    // then the headers; then the rendering of errors, which needs the id.
     Router::new()
         .route("/static/{*path}", axum::routing::get(super::assets::serve))
         .merge(pages)
+        .layer(axum::middleware::from_fn(error::render_errors))
         .layer(axum::middleware::from_fn_with_state(
             state.clone(),
-            middleware::security_headers,
+            security_headers::security_headers,
         ))
+        .layer(PropagateRequestIdLayer::x_request_id())
+        .layer(
+            TraceLayer::new_for_http()
+                .make_span_with(request_span)
+                // Errors are logged once, with their cause, by `error::render_errors`.
+                .on_failure(()),
+        )
+        .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
         .with_state(state)
+}
+
+/// The span of one request: method, path (not the query string, which can hold patient ids) and
+/// request id.
+fn request_span<B>(req: &Request<B>) -> tracing::Span {
+    let id = req
+        .headers()
+        .get("x-request-id")
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("-");
+    tracing::info_span!("request", method = %req.method(), path = %req.uri().path(), request_id = %id)
+}
+
+/// Logs to standard output with the filter in [`LOG_ENV`] (default [`DEFAULT_LOG_FILTER`]).
+fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_env(LOG_ENV)
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(DEFAULT_LOG_FILTER));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).try_init();
+}
+
+/// `bioglove serve`: opens the database (seeding the demo when asked), says how to create the
+/// first administrator when there is none, and serves until stopped.
+pub async fn serve(settings: Settings, demo: bool) -> anyhow::Result<()> {
+    init_tracing();
+    let db = Db::connect(&settings.database_url).await?;
+    if demo {
+        crate::demo::seed(&db).await?;
+    }
+    if !users::has_active_admin(&db).await? {
+        eprintln!(
+            "No administrator exists yet. Create the first one with:\n  \
+             bioglove institution create \"My Hospital\"\n  \
+             bioglove user create --username admin --admin --institution \"My Hospital\"   (asks for the password)\n\
+             or start once with --demo for a populated demo."
+        );
+    }
+    let ip = settings.bind.ip();
+    let app = Application::build_with_db(settings, db).await?;
+    eprintln!("BioGlove listening on http://{ip}:{}", app.port());
+    app.run_until_stopped(true).await?;
+    Ok(())
 }
 
 impl Application {

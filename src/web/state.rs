@@ -1,9 +1,9 @@
 //! The state every handler gets.
 
-use super::config::Settings;
-use super::password::Passwords;
-use super::throttle::SignInLocks;
+use super::auth::throttle::SignInLocks;
+use crate::config::Settings;
 use crate::db::Db;
+use crate::password::Passwords;
 use std::sync::Arc;
 
 /// Shared application state.

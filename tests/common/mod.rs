@@ -1,16 +1,14 @@
 //! Shared helpers of the web tests: a real server on a random port with a fresh database
-//! (SQLite file or a new PostgreSQL database), a small cookie-keeping HTTP client, fixtures.
+//! (SQLite file or a new PostgreSQL database), the library's browser-like HTTP client, fixtures.
 #![allow(dead_code)]
 
+use bioglove::config::Settings;
 use bioglove::db::evaluations::{self, NewEvaluation};
 use bioglove::db::{Db, institutions, users};
-use bioglove::web::password::Passwords;
-use bioglove::web::{Application, Settings};
-use bytes::Bytes;
-use http_body_util::{BodyExt, Full};
-use hyper_util::client::legacy::Client as HyperClient;
-use hyper_util::client::legacy::connect::HttpConnector;
-use hyper_util::rt::TokioExecutor;
+use bioglove::http_client::Client;
+pub use bioglove::http_client::Response as Resp;
+use bioglove::password::Passwords;
+use bioglove::web::Application;
 use std::path::PathBuf;
 
 /// Which engine a test runs on.
@@ -31,7 +29,7 @@ pub struct TestApp {
 }
 
 fn random_suffix() -> String {
-    bioglove::web::password::random_hex::<6>()
+    bioglove::random::hex::<6>()
 }
 
 /// The admin URL of the test PostgreSQL server, or `None` (with a loud message) when it is not
@@ -136,27 +134,15 @@ impl TestApp {
     }
 }
 
-/// One response, body read in full.
-#[derive(Debug)]
-pub struct Resp {
-    pub status: u16,
-    pub headers: hyper::HeaderMap,
-    pub body: String,
-    pub bytes: Bytes,
+/// Checks on a response that tests share.
+pub trait RespExt {
+    /// Asserts a 303 to `to`.
+    fn assert_redirect(&self, to: &str);
 }
 
-impl Resp {
-    pub fn header(&self, name: &str) -> Option<&str> {
-        self.headers.get(name).and_then(|v| v.to_str().ok())
-    }
-
-    pub fn location(&self) -> Option<&str> {
-        self.header("location")
-    }
-
-    /// Asserts a 303 to `to`.
+impl RespExt for Resp {
     #[track_caller]
-    pub fn assert_redirect(&self, to: &str) {
+    fn assert_redirect(&self, to: &str) {
         assert_eq!(
             self.status,
             303,
@@ -166,38 +152,28 @@ impl Resp {
         );
         assert_eq!(self.location(), Some(to));
     }
+}
 
-    /// Number of occurrences of `needle` in the body.
-    pub fn count(&self, needle: &str) -> usize {
-        self.body.matches(needle).count()
+/// The library's client ([`bioglove::http_client::Client`]); a failed connection fails the test.
+/// Its `cookie` and `csrf` fields are reached through `Deref`.
+pub struct TestClient(Client);
+
+impl std::ops::Deref for TestClient {
+    type Target = Client;
+    fn deref(&self) -> &Client {
+        &self.0
     }
 }
 
-/// A browser-like client: keeps the session cookie and the latest CSRF token.
-pub struct TestClient {
-    base: String,
-    http: HyperClient<HttpConnector, Full<Bytes>>,
-    pub cookie: Option<String>,
-    pub csrf: Option<String>,
-}
-
-/// The CSRF token in a page (hidden field or the htmx header attribute).
-pub fn csrf_in(html: &str) -> Option<String> {
-    let after = html
-        .split("name=\"csrf\" value=\"")
-        .nth(1)
-        .or_else(|| html.split("\"X-CSRF-Token\": \"").nth(1))?;
-    Some(after.split('"').next()?.to_owned())
+impl std::ops::DerefMut for TestClient {
+    fn deref_mut(&mut self) -> &mut Client {
+        &mut self.0
+    }
 }
 
 impl TestClient {
     pub fn new(base: &str) -> TestClient {
-        TestClient {
-            base: base.to_owned(),
-            http: HyperClient::builder(TokioExecutor::new()).build_http(),
-            cookie: None,
-            csrf: None,
-        }
+        TestClient(Client::new(base))
     }
 
     pub async fn request(
@@ -207,118 +183,41 @@ impl TestClient {
         headers: &[(&str, &str)],
         body: Option<(String, &str)>,
     ) -> Resp {
-        let mut b = hyper::Request::builder()
-            .method(method)
-            .uri(format!("{}{path}", self.base));
-        if let Some(c) = &self.cookie {
-            b = b.header("cookie", c);
-        }
-        for (k, v) in headers {
-            b = b.header(*k, *v);
-        }
-        let req = match body {
-            Some((data, ctype)) => b
-                .header("content-type", ctype)
-                .body(Full::new(Bytes::from(data)))
-                .unwrap(),
-            None => b.body(Full::new(Bytes::new())).unwrap(),
-        };
-        let resp = self.http.request(req).await.expect("HTTP request");
-        let status = resp.status().as_u16();
-        let headers = resp.headers().clone();
-        for sc in headers.get_all("set-cookie") {
-            let sc = sc.to_str().unwrap_or_default();
-            let pair = sc.split(';').next().unwrap_or_default();
-            if sc.contains("Max-Age=0") || pair.ends_with('=') {
-                self.cookie = None;
-            } else {
-                self.cookie = Some(pair.to_owned());
-            }
-        }
-        let bytes = resp.into_body().collect().await.expect("body").to_bytes();
-        let body = String::from_utf8_lossy(&bytes).into_owned();
-        if let Some(t) = csrf_in(&body) {
-            self.csrf = Some(t);
-        }
-        Resp {
-            status,
-            headers,
-            body,
-            bytes,
-        }
+        self.0
+            .request(method, path, headers, body)
+            .await
+            .expect("HTTP request")
     }
 
     pub async fn get(&mut self, path: &str) -> Resp {
-        self.request("GET", path, &[], None).await
+        self.0.get(path).await.expect("HTTP request")
     }
 
     pub async fn get_htmx(&mut self, path: &str) -> Resp {
-        self.request("GET", path, &[("hx-request", "true")], None)
-            .await
+        self.0.get_htmx(path).await.expect("HTTP request")
     }
 
-    /// Makes sure the client has a session with a CSRF token (as a browser that opened a page).
     pub async fn ensure_csrf(&mut self) -> String {
-        if self.csrf.is_none() {
-            self.get("/sign-in").await;
-        }
-        self.csrf.clone().expect("a CSRF token on the sign-in page")
+        self.0.ensure_csrf().await.expect("a CSRF token")
     }
 
-    /// Posts a form with the session's CSRF token added.
     pub async fn post(&mut self, path: &str, fields: &[(&str, &str)]) -> Resp {
-        let token = self.ensure_csrf().await;
-        let mut all: Vec<(&str, &str)> = vec![("csrf", &token)];
-        all.extend_from_slice(fields);
-        self.post_raw(path, &all).await
+        self.0.post(path, fields).await.expect("HTTP request")
     }
 
-    /// Posts a form exactly as given (no CSRF token added).
     pub async fn post_raw(&mut self, path: &str, fields: &[(&str, &str)]) -> Resp {
-        let body = form_urlencoded::Serializer::new(String::new())
-            .extend_pairs(fields)
-            .finish();
-        self.request(
-            "POST",
-            path,
-            &[],
-            Some((body, "application/x-www-form-urlencoded")),
-        )
-        .await
+        self.0.post_raw(path, fields).await.expect("HTTP request")
     }
 
-    /// Posts like htmx does: token in the header, form fields in the body.
     pub async fn post_htmx(&mut self, path: &str, fields: &[(&str, &str)]) -> Resp {
-        let token = self.ensure_csrf().await;
-        let body = form_urlencoded::Serializer::new(String::new())
-            .extend_pairs(fields)
-            .finish();
-        self.request(
-            "POST",
-            path,
-            &[("hx-request", "true"), ("x-csrf-token", &token)],
-            Some((body, "application/x-www-form-urlencoded")),
-        )
-        .await
+        self.0.post_htmx(path, fields).await.expect("HTTP request")
     }
 
-    /// Signs in; returns the response of the POST.
     pub async fn sign_in(&mut self, username: &str, password: &str) -> Resp {
-        self.get("/sign-in").await;
-        let r = self
-            .post(
-                "/sign-in",
-                &[("username", username), ("password", password)],
-            )
-            .await;
-        // Like a browser, open the page it leads to: the CSRF token rotates at sign-in.
-        let mut next = r.location().map(str::to_owned);
-        for _ in 0..3 {
-            let Some(to) = next.take() else { break };
-            let page = self.get(&to).await;
-            next = page.location().map(str::to_owned);
-        }
-        r
+        self.0
+            .sign_in(username, password)
+            .await
+            .expect("HTTP request")
     }
 }
 

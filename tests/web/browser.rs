@@ -79,10 +79,8 @@ async fn chromium_signs_in_filters_and_discards() {
             .spawn()
             .expect("start chromedriver"),
     );
-    let profile = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!(
-        "chrome-{}",
-        bioglove::web::password::random_hex::<4>()
-    ));
+    let profile = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("chrome-{}", bioglove::random::hex::<4>()));
     let caps: serde_json::Map<String, serde_json::Value> = serde_json::from_value(serde_json::json!({
         "goog:chromeOptions": {
             "binary": chrome,

@@ -23,10 +23,8 @@ fn bioglove(args: &[&str], url: &str, stdin: Option<&str>) -> std::process::Outp
 
 #[tokio::test]
 async fn institution_and_user_commands_create_a_working_admin() {
-    let file = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!(
-        "cli-{}.db",
-        bioglove::web::password::random_hex::<6>()
-    ));
+    let file = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("cli-{}.db", bioglove::random::hex::<6>()));
     let url = format!("sqlite://{}", file.display());
     let out = bioglove(&["institution", "create", "Hospital Z"], &url, None);
     assert!(

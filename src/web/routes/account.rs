@@ -3,11 +3,14 @@
 use super::see_other;
 use crate::db::audit::{self, Action, Actor};
 use crate::db::{sessions, users};
+use crate::web::auth::extractors::Signed;
+use crate::web::auth::{session, throttle};
+use crate::web::client_ip::ClientIp;
+use crate::web::context::Ctx;
 use crate::web::error::{AppError, render};
+use crate::web::flash::set_flash;
 use crate::web::forms::{self, Form};
-use crate::web::session::{ClientIp, Ctx, EPOCH, Signed, set_flash};
 use crate::web::state::AppState;
-use crate::web::throttle;
 use askama::Template;
 use axum::Router;
 use axum::extract::State;
@@ -71,9 +74,9 @@ async fn change(
     };
     let key = users::username_key(&user.username);
     // The current password is a guess like a sign-in: the same limits and the same count, so a
-    // session left open does not allow unlimited guesses (see `web::throttle`).
+    // session left open does not allow unlimited guesses (see `web::auth::throttle`).
     let attempt = state.sign_in_locks.lock(&key, &actor.ip).await;
-    if throttle::is_throttled(&state, &key, &actor.ip).await? {
+    if throttle::is_throttled(&state.db, &state.settings, &key, &actor.ip).await? {
         let mut r = fail(ctx, throttle::message(&state.settings, "wrong passwords"));
         *r.status_mut() = StatusCode::TOO_MANY_REQUESTS;
         return Ok(r);
@@ -103,14 +106,7 @@ async fn change(
     };
     // This session stays signed in; all others of the account end.
     let session = ctx.session.clone();
-    session
-        .insert(EPOCH, epoch)
-        .await
-        .map_err(|e| AppError::Internal(e.into()))?;
-    session
-        .save()
-        .await
-        .map_err(|e| AppError::Internal(e.into()))?;
+    session::keep_after_epoch_change(&session, epoch).await?;
     if let Some(id) = session.id() {
         sessions::delete_others_for_user(&state.db, user.id, &id.to_string()).await?;
     }

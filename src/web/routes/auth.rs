@@ -5,11 +5,13 @@ use crate::db::audit::{self, Action, Actor};
 use crate::db::institutions::{self, Institution};
 use crate::db::now_ms;
 use crate::db::users::{self, CreateUserError, NewUser};
+use crate::web::auth::extractors::{MaybeUser, Sess};
+use crate::web::auth::{session, throttle};
+use crate::web::client_ip::ClientIp;
+use crate::web::context::Ctx;
 use crate::web::error::{AppError, render};
 use crate::web::forms::{self, Form, Query};
-use crate::web::session::{CSRF, ClientIp, Ctx, EPOCH, MaybeUser, Sess, USER_ID};
 use crate::web::state::AppState;
-use crate::web::throttle;
 use askama::Template;
 use axum::Router;
 use axum::extract::State;
@@ -105,9 +107,9 @@ async fn sign_in(
         ip: ip.clone(),
     };
     // From the count to the record of this attempt, no other attempt on the account or from the
-    // address may run (see `web::throttle`).
+    // address may run (see `web::auth::throttle`).
     let _attempt = state.sign_in_locks.lock(&key, &ip).await;
-    if throttle::is_throttled(&state, &key, &ip).await? {
+    if throttle::is_throttled(&state.db, &state.settings, &key, &ip).await? {
         audit::record(&state.db, &anon, Action::SignInThrottled, &key, "").await?;
         return Ok(sign_in_error(
             ctx,
@@ -163,24 +165,7 @@ async fn sign_in(
             "This one-time password has expired. Ask your administrator for a new one.",
         ));
     }
-    let session = ctx.session;
-    // A new id on sign-in prevents session fixation; a new CSRF token goes with it.
-    session
-        .cycle_id()
-        .await
-        .map_err(|e| AppError::Internal(e.into()))?;
-    session
-        .remove::<String>(CSRF)
-        .await
-        .map_err(|e| AppError::Internal(e.into()))?;
-    session
-        .insert(USER_ID, user.id)
-        .await
-        .map_err(|e| AppError::Internal(e.into()))?;
-    session
-        .insert(EPOCH, user.auth_epoch)
-        .await
-        .map_err(|e| AppError::Internal(e.into()))?;
+    session::start(&ctx.session, &user).await?;
     audit::record(&state.db, &actor, Action::SignIn, &key, "").await?;
     Ok(see_other(if user.must_change_password {
         "/account/password"
@@ -210,10 +195,7 @@ async fn sign_out(
         )
         .await?;
     }
-    session
-        .flush()
-        .await
-        .map_err(|e| AppError::Internal(e.into()))?;
+    session.flush().await?;
     Ok(see_other("/sign-in?signed_out=1"))
 }
 

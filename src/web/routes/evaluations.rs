@@ -5,10 +5,13 @@ use super::{path_id, see_other};
 use crate::db::audit::{self, Action, Actor};
 use crate::db::evaluations::{self as evals, EvaluationFilter, MEASURES, Scope, Status};
 use crate::db::users::User;
+use crate::web::auth::extractors::Signed;
+use crate::web::client_ip::ClientIp;
+use crate::web::context::Ctx;
 use crate::web::error::{AppError, render};
+use crate::web::flash::{Flash, set_flash};
 use crate::web::forms::{self, Form, Query};
-use crate::web::middleware::escape_html;
-use crate::web::session::{ClientIp, Ctx, Htmx, Signed, set_flash};
+use crate::web::htmx::Htmx;
 use crate::web::state::AppState;
 use crate::web::views;
 use askama::Template;
@@ -524,10 +527,7 @@ pub async fn discard_or_restore(
 /// An htmx answer: the fragment `t`, plus `msg` in the page's message area (out-of-band swap).
 pub fn with_message<T: Template>(t: &T, msg: &str) -> Result<Response, AppError> {
     let html = t.render().map_err(|e| AppError::Internal(e.into()))?;
-    let oob = format!(
-        "<div id=\"messages\" class=\"messages\" aria-live=\"polite\" hx-swap-oob=\"true\"><p class=\"flash ok\">{}</p></div>",
-        escape_html(msg)
-    );
+    let oob = Flash::new("ok", msg).out_of_band()?;
     Ok(Html(html + &oob).into_response())
 }
 

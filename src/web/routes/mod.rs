@@ -5,8 +5,8 @@ pub mod admin;
 pub mod auth;
 pub mod evaluations;
 
+use super::auth::session::CurrentUser;
 use super::error::AppError;
-use super::session::CurrentUser;
 use super::state::AppState;
 use axum::Router;
 use axum::extract::Request;

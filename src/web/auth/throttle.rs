@@ -8,21 +8,23 @@
 //! (within one server process; the audit trail is shared, so several servers still count each
 //! other's recorded failures).
 
-use super::config::Settings;
-use super::state::AppState;
-use crate::db::audit;
+use crate::config::Settings;
+use crate::db::{Db, audit};
 use std::hash::{BuildHasher, RandomState};
 use tokio::sync::{Mutex, MutexGuard};
 
 /// True when the account (its [`crate::db::users::username_key`]) or the client address has
 /// used up its wrong passwords for the window. Call it holding [`SignInLocks::lock`].
-pub async fn is_throttled(state: &AppState, account: &str, ip: &str) -> Result<bool, sqlx::Error> {
-    let s = &state.settings;
+pub async fn is_throttled(
+    db: &Db,
+    s: &Settings,
+    account: &str,
+    ip: &str,
+) -> Result<bool, sqlx::Error> {
     let since = audit::window_start(s.throttle_window_s * 1000);
     Ok(
-        audit::recent_failures_for_account(&state.db, account, since).await?
-            >= s.max_failures_per_account
-            || audit::recent_failures_for_ip(&state.db, ip, since).await? >= s.max_failures_per_ip,
+        audit::recent_failures_for_account(db, account, since).await? >= s.max_failures_per_account
+            || audit::recent_failures_for_ip(db, ip, since).await? >= s.max_failures_per_ip,
     )
 }
 

@@ -1,9 +1,23 @@
-//! Server settings, from command-line flags and `BIOGLOVE_…` environment variables.
+//! Configuration: every default in one place, used by the command line (flags and `BIOGLOVE_…`
+//! environment variables) and by [`Settings`].
 
 use std::net::SocketAddr;
+use std::ops::RangeInclusive;
 
+/// Default address of `serve`.
+pub const DEFAULT_BIND: &str = "127.0.0.1:8080";
 /// Default database: a SQLite file in the working directory.
 pub const DEFAULT_DATABASE_URL: &str = "sqlite://bioglove.db";
+/// Default hours of inactivity after which a session ends.
+pub const DEFAULT_SESSION_IDLE_HOURS: i64 = 8;
+/// Default hours for which a one-time password from a reset signs in.
+pub const DEFAULT_ONE_TIME_PASSWORD_HOURS: i64 = 72;
+/// Accepted values of the two settings in hours above (one hour to 30 days).
+pub const HOURS: RangeInclusive<i64> = 1..=720;
+/// Environment variable with the log filter (tracing `EnvFilter` syntax).
+pub const LOG_ENV: &str = "BIOGLOVE_LOG";
+/// Log filter when [`LOG_ENV`] is not set.
+pub const DEFAULT_LOG_FILTER: &str = "info";
 
 /// Everything the web server needs to start.
 #[derive(Clone)]
@@ -50,20 +64,20 @@ impl std::fmt::Debug for Settings {
 }
 
 impl Settings {
-    /// Defaults for a local server on `bind` with the given database.
+    /// The defaults, for a server on `bind` with the given database.
     pub fn new(bind: SocketAddr, database_url: impl Into<String>) -> Settings {
         Settings {
             bind,
             database_url: database_url.into(),
             secure_cookies: false,
             trust_proxy: false,
-            session_idle_hours: 8,
+            session_idle_hours: DEFAULT_SESSION_IDLE_HOURS,
             argon2_memory_kib: argon2::Params::DEFAULT_M_COST,
             max_failures_per_account: 5,
             max_failures_per_ip: 20,
             throttle_window_s: 15 * 60,
             page_size: 25,
-            one_time_password_hours: 72,
+            one_time_password_hours: DEFAULT_ONE_TIME_PASSWORD_HOURS,
         }
     }
 }

@@ -1,4 +1,4 @@
-//! Password hashing (argon2id) and one-time passwords.
+//! Password hashing (argon2id), for the server, the command line and the demo.
 
 use argon2::password_hash::phc::PasswordHash;
 use argon2::password_hash::{PasswordHasher, PasswordVerifier};
@@ -77,46 +77,6 @@ impl Passwords {
     }
 }
 
-/// `n` random bytes from the operating system.
-pub fn random_bytes<const N: usize>() -> [u8; N] {
-    let mut b = [0u8; N];
-    // The OS generator failing is not recoverable: no secure token can be made without it.
-    getrandom::fill(&mut b).expect("operating system random number generator");
-    b
-}
-
-/// Lower-case hex of random bytes (CSRF tokens).
-pub fn random_hex<const N: usize>() -> String {
-    random_bytes::<N>()
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
-
-/// A random one-time password: 16 characters from an alphabet without look-alikes (no 0/O, 1/l/I),
-/// about 92 bits.
-pub fn one_time_password() -> String {
-    const ALPHABET: &[u8] = b"abcdefghijkmnpqrstuvwxyzABCDEFGHJKLMNPQRSTUVWXYZ23456789";
-    let bytes = random_bytes::<32>();
-    let mut out = String::with_capacity(19);
-    let mut n = 0;
-    for b in bytes {
-        // Rejection sampling keeps the characters uniform.
-        if (b as usize) < 256 - 256 % ALPHABET.len() {
-            if n > 0 && n % 4 == 0 {
-                out.push('-');
-            }
-            out.push(ALPHABET[b as usize % ALPHABET.len()] as char);
-            n += 1;
-            if n == 16 {
-                return out;
-            }
-        }
-    }
-    // Very unlikely (more than 16 of 32 bytes rejected): draw again.
-    one_time_password()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -130,14 +90,5 @@ mod tests {
         assert!(!p.verify("correct horse batterx", Some(&h)).await);
         assert!(!p.verify("dummy password for unknown users", None).await);
         assert!(!p.verify("x", Some("not a phc string")).await);
-    }
-
-    #[test]
-    fn one_time_passwords_are_long_varied_and_unambiguous() {
-        let a = one_time_password();
-        let b = one_time_password();
-        assert_ne!(a, b);
-        assert_eq!(a.len(), 19);
-        assert!(!a.contains(['0', 'O', '1', 'l', 'I']));
     }
 }

@@ -1,78 +1,20 @@
 //! `bioglove bench table`: time to filter and render one page of the evaluation table.
 //!
-//! Seeds the evaluations, signs in an administrator and a clinician through the real router
-//! (every middleware, the session store, the query, the template) and times whole requests.
+//! Seeds the evaluations, starts the server on a free loopback port, signs in an administrator and
+//! a clinician, and times whole HTTP requests (every middleware, the session store, the query, the
+//! template).
 
-use super::config::Settings;
-use super::password::Passwords;
-use super::state::AppState;
-use crate::admin_cli::BenchTableArgs;
+use crate::config::Settings;
 use crate::db::{Db, demo, institutions, users};
-use anyhow::Context as _;
-use axum::body::Body;
-use axum::http::{Request, StatusCode, header};
+use crate::http_client::Client;
+use crate::password::Passwords;
+use crate::web::Application;
 use std::time::Instant;
-use tower::ServiceExt as _;
 
-struct Client {
-    router: axum::Router,
-    cookie: String,
-}
-
-impl Client {
-    async fn send(&mut self, req: Request<Body>) -> anyhow::Result<(StatusCode, String)> {
-        let resp = self.router.clone().oneshot(req).await?;
-        if let Some(c) = resp
-            .headers()
-            .get(header::SET_COOKIE)
-            .and_then(|v| v.to_str().ok())
-        {
-            self.cookie = c.split(';').next().unwrap_or_default().to_owned();
-        }
-        let status = resp.status();
-        let body = axum::body::to_bytes(resp.into_body(), usize::MAX).await?;
-        Ok((status, String::from_utf8_lossy(&body).into_owned()))
-    }
-
-    async fn get(&mut self, uri: &str) -> anyhow::Result<(StatusCode, String)> {
-        let req = Request::get(uri)
-            .header(header::COOKIE, &self.cookie)
-            .body(Body::empty())?;
-        self.send(req).await
-    }
-
-    async fn get_htmx(&mut self, uri: &str) -> anyhow::Result<(StatusCode, String)> {
-        let req = Request::get(uri)
-            .header(header::COOKIE, &self.cookie)
-            .header("hx-request", "true")
-            .body(Body::empty())?;
-        self.send(req).await
-    }
-
-    async fn sign_in(&mut self, username: &str, password: &str) -> anyhow::Result<()> {
-        let (_, html) = self.get("/sign-in").await?;
-        let token = html
-            .split("name=\"csrf\" value=\"")
-            .nth(1)
-            .and_then(|s| s.split('"').next())
-            .context("no CSRF token on the sign-in page")?
-            .to_owned();
-        let body = form_urlencoded::Serializer::new(String::new())
-            .append_pair("csrf", &token)
-            .append_pair("username", username)
-            .append_pair("password", password)
-            .finish();
-        let req = Request::post("/sign-in")
-            .header(header::COOKIE, &self.cookie)
-            .header(header::CONTENT_TYPE, "application/x-www-form-urlencoded")
-            .body(Body::from(body))?;
-        let (status, _) = self.send(req).await?;
-        anyhow::ensure!(
-            status == StatusCode::SEE_OTHER,
-            "sign-in failed with {status}"
-        );
-        Ok(())
-    }
+async fn signed_in(client: &mut Client, username: &str, password: &str) -> anyhow::Result<()> {
+    let status = client.sign_in(username, password).await?.status;
+    anyhow::ensure!(status == 303, "sign-in failed with {status}");
+    Ok(())
 }
 
 fn percentile(sorted_ms: &[f64], p: f64) -> f64 {
@@ -80,19 +22,21 @@ fn percentile(sorted_ms: &[f64], p: f64) -> f64 {
     sorted_ms[idx.min(sorted_ms.len() - 1)]
 }
 
-/// Seeds, signs in and prints the timings.
-pub async fn run(args: BenchTableArgs) -> anyhow::Result<()> {
-    let tmp = std::env::temp_dir().join(format!(
-        "bioglove-bench-{}.db",
-        super::password::random_hex::<6>()
-    ));
-    let url = match &args.database_url {
+/// Seeds `rows` evaluations (into `database_url`, or a temporary SQLite file), signs in and
+/// prints p50/p99 of `iterations` requests per scenario.
+pub async fn run(
+    rows: usize,
+    iterations: usize,
+    database_url: Option<String>,
+) -> anyhow::Result<()> {
+    let tmp = std::env::temp_dir().join(format!("bioglove-bench-{}.db", crate::random::hex::<6>()));
+    let url = match &database_url {
         Some(u) => u.clone(),
         None => format!("sqlite://{}", tmp.display()),
     };
     let db = Db::connect(&url).await?;
     let passwords = Passwords::new(1024)?;
-    let suffix = super::password::random_hex::<3>();
+    let suffix = crate::random::hex::<3>();
     let inst_a = institutions::create(&db, &format!("Bench Hospital A {suffix}")).await?;
     let inst_b = institutions::create(&db, &format!("Bench Hospital B {suffix}")).await?;
     let pw = "bench password 123";
@@ -132,34 +76,29 @@ pub async fn run(args: BenchTableArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let mut rng = demo::Rng::seeded(42);
     let now = crate::db::now_ms();
-    let rows: Vec<_> = (0..args.rows)
+    let seeded: Vec<_> = (0..rows)
         .map(|_| demo::evaluation(&mut rng, now, 3 * 365 * 86_400_000, 5_000))
         .collect();
-    demo::bulk_insert(&db, &ids, &rows, &mut rng).await?;
+    demo::bulk_insert(&db, &ids, &seeded, &mut rng).await?;
     // Fresh planner statistics, as a long-running database would have.
     sqlx::query("ANALYZE").execute(db.pool()).await?;
     eprintln!(
         "seeded {} evaluations on {} in {:.1} s",
-        args.rows,
+        rows,
         db.engine().name(),
         t0.elapsed().as_secs_f64()
     );
 
     let mut settings = Settings::new("127.0.0.1:0".parse()?, url.clone());
     settings.argon2_memory_kib = 1024;
-    let state = AppState::new(db.clone(), settings, passwords);
-    let router = super::startup::router(state);
+    let app = Application::build_with_db(settings, db.clone()).await?;
+    let base = format!("http://127.0.0.1:{}", app.port());
+    let server = tokio::spawn(app.run_until_stopped(false));
 
-    let mut admin = Client {
-        router: router.clone(),
-        cookie: String::new(),
-    };
-    admin.sign_in(&admin_name, pw).await?;
-    let mut clinician = Client {
-        router,
-        cookie: String::new(),
-    };
-    clinician.sign_in(&format!("bench0-{suffix}"), pw).await?;
+    let mut admin = Client::new(&base);
+    signed_in(&mut admin, &admin_name, pw).await?;
+    let mut clinician = Client::new(&base);
+    signed_in(&mut clinician, &format!("bench0-{suffix}"), pw).await?;
 
     let scenarios: [(&str, bool, &str); 6] = [
         ("clinician, no filter, page 1", false, "/evaluations"),
@@ -187,26 +126,27 @@ pub async fn run(args: BenchTableArgs) -> anyhow::Result<()> {
     ];
     println!(
         "bench table: {} evaluations, {} ({} timed requests per scenario, htmx partial = filter + count + page of 25 + render)",
-        args.rows,
+        rows,
         db.engine().name(),
-        args.iterations
+        iterations
     );
     println!("{:<52} {:>9} {:>9}", "scenario", "p50 ms", "p99 ms");
     for (name, as_admin, uri) in scenarios {
         let c = if as_admin { &mut admin } else { &mut clinician };
         // Warm-up: caches and prepared statements.
         for _ in 0..3 {
-            let (s, _) = c.get_htmx(uri).await?;
-            anyhow::ensure!(s == StatusCode::OK, "{uri} answered {s}");
+            let s = c.get_htmx(uri).await?.status;
+            anyhow::ensure!(s == 200, "{uri} answered {s}");
         }
-        let mut ms = Vec::with_capacity(args.iterations);
-        for _ in 0..args.iterations.max(1) {
+        let mut ms = Vec::with_capacity(iterations);
+        for _ in 0..iterations.max(1) {
             let t = Instant::now();
-            let (s, body) = c.get_htmx(uri).await?;
+            let r = c.get_htmx(uri).await?;
             ms.push(t.elapsed().as_secs_f64() * 1000.0);
             anyhow::ensure!(
-                s == StatusCode::OK && body.contains("id=\"results\""),
-                "{uri} answered {s}"
+                r.status == 200 && r.body.contains("id=\"results\""),
+                "{uri} answered {}",
+                r.status
             );
         }
         ms.sort_by(f64::total_cmp);
@@ -217,8 +157,9 @@ pub async fn run(args: BenchTableArgs) -> anyhow::Result<()> {
             percentile(&ms, 0.99)
         );
     }
+    server.abort();
     db.close().await;
-    if args.database_url.is_none() {
+    if database_url.is_none() {
         let _ = std::fs::remove_file(&tmp);
         let _ = std::fs::remove_file(format!("{}-wal", tmp.display()));
         let _ = std::fs::remove_file(format!("{}-shm", tmp.display()));

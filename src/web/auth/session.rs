@@ -1,0 +1,88 @@
+//! What a signed-in session holds, and the layer that turns it into the request's user.
+
+use super::csrf;
+use crate::db::Db;
+use crate::db::users::{self, User};
+use crate::web::error::AppError;
+use crate::web::htmx;
+use axum::extract::{Request, State};
+use axum::http::{Extensions, StatusCode};
+use axum::middleware::Next;
+use axum::response::{IntoResponse, Response};
+use std::sync::Arc;
+use tower_sessions::Session;
+
+/// Signed-in user id (also stored in its own column by the session store).
+const USER_ID: &str = crate::db::sessions::USER_ID_KEY;
+/// The user's `auth_epoch` when the session signed in: changing it (new password, reset, sign-out
+/// everywhere) ends every session that holds the old one.
+const EPOCH: &str = "auth_epoch";
+
+/// The signed-in, active user of this request (set by [`load_user`]).
+#[derive(Clone, Debug)]
+pub struct CurrentUser(pub Arc<User>);
+
+/// The request's session (set by the session layer).
+pub fn session_of(extensions: &Extensions) -> Result<Session, AppError> {
+    extensions
+        .get::<Session>()
+        .cloned()
+        .ok_or_else(|| AppError::Internal(anyhow::anyhow!("session layer missing")))
+}
+
+/// Signs `user` in on this session. The session gets a new id, which prevents session fixation,
+/// and a new CSRF token with it.
+pub async fn start(session: &Session, user: &User) -> Result<(), tower_sessions::session::Error> {
+    session.cycle_id().await?;
+    csrf::forget(session).await?;
+    session.insert(USER_ID, user.id).await?;
+    session.insert(EPOCH, user.auth_epoch).await
+}
+
+/// Keeps this session signed in after the account's epoch moved to `epoch` (its own password
+/// change), and saves it at once so that it can be told apart from the sessions that end.
+pub async fn keep_after_epoch_change(
+    session: &Session,
+    epoch: i64,
+) -> Result<(), tower_sessions::session::Error> {
+    session.insert(EPOCH, epoch).await?;
+    session.save().await
+}
+
+/// Paths a user who must change a one-time password may still open.
+fn allowed_while_password_expired(path: &str) -> bool {
+    path == "/account/password"
+        || path == "/sign-out"
+        || path.starts_with("/static/")
+        || path == "/health"
+}
+
+/// Loads the signed-in user from the database on every request, so that a disabled account or a
+/// changed password ends the session at once; sends users with a one-time password to change it.
+pub async fn load_user(State(db): State<Db>, mut req: Request, next: Next) -> Response {
+    let Ok(session) = session_of(req.extensions()) else {
+        return next.run(req).await;
+    };
+    let user_id = session.get::<i64>(USER_ID).await.ok().flatten();
+    if let Some(id) = user_id {
+        let epoch = session.get::<i64>(EPOCH).await.ok().flatten();
+        match users::find_by_id(&db, id).await {
+            Ok(Some(u)) if u.is_active && Some(u.auth_epoch) == epoch => {
+                if u.must_change_password && !allowed_while_password_expired(req.uri().path()) {
+                    return htmx::redirect(
+                        htmx::is_htmx(req.headers()),
+                        "/account/password",
+                        StatusCode::FORBIDDEN,
+                    );
+                }
+                req.extensions_mut().insert(CurrentUser(Arc::new(u)));
+            }
+            Ok(_) => {
+                // Disabled, deleted or signed out elsewhere: the session is worthless now.
+                let _ = session.flush().await;
+            }
+            Err(e) => return AppError::from(e).into_response(),
+        }
+    }
+    next.run(req).await
+}
