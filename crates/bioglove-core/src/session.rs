@@ -62,7 +62,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::euler::tait_bryan_zyx;
 use crate::fusion::{FilterConfig, ImuTracker};
-use crate::profile::{DeviceProfile, Limb, Placement};
+use crate::profile::{DeviceProfile, Limb, Placement, UnknownName};
 use crate::protocol::Event;
 use crate::rawlog::{
     self, ExportError, FileNameError, LogDateTime, MetaError, ParseLimits, RawLogError,
@@ -447,6 +447,30 @@ pub enum Methodology {
     Active,
     /// The clinician moved the patient's hand.
     Passive,
+}
+
+impl Methodology {
+    /// The lowercase name used in files, URLs and the server's records (`active`, `passive`).
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Methodology::Active => "active",
+            Methodology::Passive => "passive",
+        }
+    }
+}
+
+impl core::str::FromStr for Methodology {
+    type Err = UnknownName;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "active" => Ok(Methodology::Active),
+            "passive" => Ok(Methodology::Passive),
+            _ => Err(UnknownName {
+                expected: "active or passive",
+            }),
+        }
+    }
 }
 
 /// The finished evaluation, as stored and uploaded (SPEC §6). Field names are the server's.

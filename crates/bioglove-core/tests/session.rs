@@ -280,6 +280,20 @@ fn finished_record_has_the_server_field_names_and_raw_log() {
 }
 
 #[test]
+fn limb_and_methodology_names_match_their_serde_names() {
+    for m in [Methodology::Active, Methodology::Passive] {
+        assert_eq!(m.as_str().parse::<Methodology>(), Ok(m));
+        assert_eq!(serde_json::to_value(m).unwrap(), m.as_str());
+    }
+    for l in [Limb::Left, Limb::Right] {
+        assert_eq!(l.as_str().parse::<Limb>(), Ok(l));
+        assert_eq!(serde_json::to_value(l).unwrap(), l.as_str());
+    }
+    assert!("Active".parse::<Methodology>().is_err());
+    assert!("both".parse::<Limb>().is_err());
+}
+
+#[test]
 fn dropped_frames_are_counted_and_warned_for_a_while() {
     let (limb, placement) = (Limb::Right, Placement::Top);
     let mut s = session(limb, placement, AngleMethod::Anatomical);
