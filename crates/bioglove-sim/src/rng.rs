@@ -76,6 +76,12 @@ impl SimRng {
         lo + (hi - lo) * self.uniform()
     }
 
+    /// Uniform integer in [0, n), 0 when `n` is 0 (multiply-shift: one draw, no modulo bias
+    /// worth the name for any `n` we use).
+    pub fn below(&mut self, n: u64) -> u64 {
+        ((u128::from(self.next_u64()) * u128::from(n)) >> 64) as u64
+    }
+
     /// True with probability `p` (clamped to [0, 1]).
     pub fn chance(&mut self, p: f64) -> bool {
         self.uniform() < p.clamp(0.0, 1.0)
@@ -128,5 +134,20 @@ mod tests {
         assert!((var - 1.0).abs() < 0.02, "var {var}");
         let u: Vec<f64> = (0..n).map(|_| r.uniform()).collect();
         assert!(u.iter().all(|&x| (0.0..1.0).contains(&x)));
+    }
+
+    #[test]
+    fn below_covers_its_range_evenly() {
+        let mut r = SimRng::new(3);
+        let mut counts = [0u32; 6];
+        for _ in 0..60_000 {
+            counts[r.below(6) as usize] += 1;
+        }
+        assert!(
+            counts.iter().all(|&c| (9_500..10_500).contains(&c)),
+            "{counts:?}"
+        );
+        assert_eq!(r.below(0), 0);
+        assert_eq!(r.below(1), 0);
     }
 }
