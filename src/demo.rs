@@ -2,7 +2,12 @@
 //! virtual glove.
 
 use crate::db::{Db, demo, evaluations, institutions, users};
+use crate::domain::{Limb, Methodology};
 use crate::web::password::Passwords;
+use bioglove_core::rawlog::{ParseLimits, RawLogReader, keys};
+use bioglove_core::session::{EvaluationSession, EvaluationSetup, FinishedEvaluation};
+use bioglove_sim::rng::SimRng;
+use bioglove_sim::{Scenario, SimConfig};
 
 /// Seeds the demo: an institution, an administrator and two clinicians with fresh random
 /// passwords (printed once), and 300 evaluations when the demo institution has none.
@@ -57,8 +62,7 @@ pub async fn seed(db: &Db) -> anyhow::Result<()> {
             .fetch_one(db.pool())
             .await?;
     if existing == 0 {
-        let mut rng =
-            demo::Rng::seeded(u64::from_le_bytes(crate::web::password::random_bytes::<8>()));
+        let mut rng = SimRng::new(u64::from_le_bytes(crate::web::password::random_bytes::<8>()));
         let now = crate::db::now_ms();
         let simulated = simulated_evaluations(&ids, &mut rng, now, DEMO_SIMULATED)?;
         let rows: Vec<_> = (simulated.len()..DEMO_EVALUATIONS)
@@ -82,16 +86,14 @@ const DEMO_EVALUATIONS: usize = 300;
 const DEMO_SIMULATED: usize = 8;
 
 /// Evaluations recorded by the virtual glove: each runs a library scenario of the simulator, keeps
-/// its raw log, and takes its maxima from replaying that log through the same evaluation session
-/// the clinic uses, so the numbers and the log agree.
+/// its raw log, and takes its record from replaying that log through the evaluation session the
+/// clinic uses, so the numbers and the log agree.
 fn simulated_evaluations(
     users: &[(i64, i64)],
-    rng: &mut demo::Rng,
+    rng: &mut SimRng,
     now_ms: i64,
     count: usize,
 ) -> anyhow::Result<Vec<evaluations::NewEvaluation>> {
-    use bioglove_core::Limb;
-    use bioglove_sim::{Scenario, SimConfig};
     let scenarios: Vec<Scenario> = Scenario::list()
         .into_iter()
         .filter_map(|i| Scenario::by_name(&i.name).ok())
@@ -101,16 +103,6 @@ fn simulated_evaluations(
     if scenarios.is_empty() || users.is_empty() {
         return Ok(out);
     }
-    let replay_args = crate::tools::replay::ReplayArgs {
-        input: Default::default(),
-        method: bioglove_core::wrist::AngleMethod::parse("default")?,
-        filter: bioglove_core::fusion::FilterConfig::parse("default")?,
-        limb: None,
-        placement: None,
-        rate: 22.0,
-        out: Default::default(),
-        json: false,
-    };
     for i in 0..count {
         let scenario = &scenarios[i % scenarios.len()];
         let left = rng.below(2) == 0;
@@ -121,44 +113,43 @@ fn simulated_evaluations(
         };
         let sim = bioglove_sim::simulate(scenario, &config)?;
         let raw = sim.raw_log();
-        let decoded = crate::tools::replay::decode_input(&raw, 22.0)?;
-        let m = crate::tools::replay::replay(&decoded, &replay_args, &mut std::io::sink())?;
         let base = demo::evaluation(rng, now_ms, 365 * 86_400_000, 60);
-        // The thesis's file name: `patientID ddmmyyyy hhmmss`.
-        let when = time::OffsetDateTime::from_unix_timestamp(base.recorded_at / 1000)
-            .ok()
-            .and_then(|t| {
-                t.format(time::macros::format_description!(
-                    "[day][month][year] [hour][minute][second]"
-                ))
-                .ok()
-            })
-            .unwrap_or_default();
+        let done = replay(&raw, &base.patient_id, base.recorded_at, &base.client_uuid)?;
         let (user, _) = users[rng.below(users.len() as u64) as usize];
-        let finite = |v: f64| v.is_finite().then_some((v * 10.0).round() / 10.0);
-        out.push(evaluations::NewEvaluation {
-            client_uuid: base.client_uuid,
-            user_id: user,
-            patient_id: base.patient_id.clone(),
-            recorded_at: base.recorded_at,
-            limb: if left { "left" } else { "right" }.to_owned(),
-            methodology: if m.max_rigidity_improvement > 0.0 {
-                "passive"
-            } else {
-                "active"
-            }
-            .to_owned(),
-            measures: [
-                finite(m.max_flexion),
-                finite(m.max_extension),
-                finite(m.max_pronation),
-                finite(m.max_supination),
-                finite(m.max_radial_deviation),
-                finite(m.max_ulnar_deviation),
-                finite(m.max_rigidity_improvement),
-            ],
-            raw_log: Some((format!("{} {when}", base.patient_id), raw)),
-        });
+        let mut e = evaluations::NewEvaluation::from_record(
+            &done.record,
+            user,
+            Some((done.raw_log_file_name, raw)),
+        );
+        e.measures = e.measures.map(|v| v.map(demo::round1));
+        out.push(e);
     }
     Ok(out)
+}
+
+/// Replays a raw log through an evaluation session with the default method and filter, set up
+/// for the limb and placement the log names. The finished evaluation is active unless the
+/// rigidity improvement was measured (a passive test during surgery); its raw log file name is
+/// the thesis's `patientID ddmmyyyy hhmmss` for `started_ms`.
+fn replay(
+    raw_log: &[u8],
+    patient_id: &str,
+    started_ms: i64,
+    client_uuid: &str,
+) -> anyhow::Result<FinishedEvaluation> {
+    let reader = RawLogReader::new(raw_log, &ParseLimits::DEFAULT)?;
+    let header = reader.header();
+    let limb = header.get(keys::LIMB).unwrap_or("right").parse()?;
+    let placement = header.get(keys::PLACEMENT).unwrap_or("top").parse()?;
+    let setup = EvaluationSetup::new(patient_id, limb, placement);
+    let mut session = EvaluationSession::new(setup, started_ms)?;
+    for record in reader {
+        session.push(&record?.sample);
+    }
+    let methodology = if session.maxima().rigidity_improvement_percent > 0.0 {
+        Methodology::Passive
+    } else {
+        Methodology::Active
+    };
+    Ok(session.finish(methodology, client_uuid))
 }

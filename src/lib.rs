@@ -3,5 +3,6 @@ pub mod admin_cli;
 pub mod cli;
 pub mod db;
 pub mod demo;
+pub mod domain;
 pub mod tools;
 pub mod web;

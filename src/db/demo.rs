@@ -1,42 +1,18 @@
 //! Realistic random evaluations, for `serve --demo` and for the table benchmark.
 
 use super::Db;
-use super::evaluations::MEASURES;
+use super::evaluations::{INSERT_COLUMNS, INSERT_VALUES, placeholders};
+use crate::domain::{Limb, Measure, Measures, Methodology};
+use bioglove_sim::rng::SimRng;
 
-/// A small deterministic generator (SplitMix64): the demo data needs variety, not cryptography.
-#[derive(Clone, Debug)]
-pub struct Rng(u64);
+/// The demo's random numbers come from the simulator's generator, [`SimRng`] (one generator in
+/// the workspace); `Rng::seeded` is the name the table benchmark seeds its data with.
+pub struct Rng;
 
 impl Rng {
     /// A generator with a fixed seed (reproducible data).
-    pub fn seeded(seed: u64) -> Rng {
-        Rng(seed)
-    }
-
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Uniform integer in [0, n).
-    pub fn below(&mut self, n: u64) -> u64 {
-        if n == 0 { 0 } else { self.next_u64() % n }
-    }
-
-    /// Normal(mean, sd) by Box-Muller.
-    pub fn normal(&mut self, mean: f64, sd: f64) -> f64 {
-        let u1 = self.unit().max(1e-12);
-        let u2 = self.unit();
-        mean + sd * (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    pub fn seeded(seed: u64) -> SimRng {
+        SimRng::new(seed)
     }
 }
 
@@ -49,43 +25,53 @@ pub struct DemoEvaluation {
     pub patient_id: String,
     /// When (UTC ms).
     pub recorded_at: i64,
-    /// `left` / `right`.
-    pub limb: &'static str,
-    /// `active` / `passive`.
-    pub methodology: &'static str,
-    /// Maxima in [`MEASURES`] order, rounded to 0.1.
-    pub measures: [Option<f64>; 7],
+    /// The limb evaluated.
+    pub limb: Limb,
+    /// Active or passive.
+    pub methodology: Methodology,
+    /// The maxima, rounded to 0.1.
+    pub measures: Measures,
 }
 
-fn round1(v: f64) -> f64 {
+/// `v` rounded to one decimal, as the tables show it.
+pub fn round1(v: f64) -> f64 {
     (v * 10.0).round() / 10.0
+}
+
+/// Normal(mean, sd).
+fn normal(rng: &mut SimRng, mean: f64, sd: f64) -> f64 {
+    mean + sd * rng.normal()
 }
 
 /// A plausible evaluation recorded within `span_ms` before `now_ms`. Patients come from a pool
 /// of `patients` ids so that the same patient appears several times, as in follow-up visits.
-pub fn evaluation(rng: &mut Rng, now_ms: i64, span_ms: i64, patients: u64) -> DemoEvaluation {
+pub fn evaluation(rng: &mut SimRng, now_ms: i64, span_ms: i64, patients: u64) -> DemoEvaluation {
     let patient = rng.below(patients.max(1)) + 1;
-    // Mean and spread per movement: normal ranges (SPEC §4) lowered for a patient population.
-    let params = [
-        (62.0, 14.0, 90.0),
-        (55.0, 13.0, 85.0),
-        (72.0, 12.0, 95.0),
-        (74.0, 12.0, 95.0),
-        (17.0, 5.0, 35.0),
-        (26.0, 7.0, 45.0),
-    ];
-    let mut measures = [None; 7];
-    for (i, (mean, sd, max)) in params.iter().enumerate() {
+    // Mean, spread and ceiling per movement: normal ranges (SPEC §4) lowered for a patient
+    // population. Rigidity improvement is drawn apart below.
+    let angle = |m: Measure| match m {
+        Measure::Flexion => Some((62.0, 14.0, 90.0)),
+        Measure::Extension => Some((55.0, 13.0, 85.0)),
+        Measure::Pronation => Some((72.0, 12.0, 95.0)),
+        Measure::Supination => Some((74.0, 12.0, 95.0)),
+        Measure::RadialDeviation => Some((17.0, 5.0, 35.0)),
+        Measure::UlnarDeviation => Some((26.0, 7.0, 45.0)),
+        Measure::RigidityImprovement => None,
+    };
+    let mut measures = Measures::default();
+    for m in Measure::ALL {
         // Now and then a movement was not measured in a session.
-        if rng.below(20) != 0 {
-            measures[i] = Some(round1(rng.normal(*mean, *sd).clamp(0.0, *max)));
+        if let Some((mean, sd, max)) = angle(m)
+            && rng.below(20) != 0
+        {
+            measures[m] = Some(round1(normal(rng, mean, sd).clamp(0.0, max)));
         }
     }
     let passive = rng.below(3) == 0;
     if passive && rng.below(2) == 0 {
         // Rigidity improvement is measured in passive tests during surgery; below 35 % counts as 0.
-        let v = rng.normal(52.0, 15.0).clamp(0.0, 80.0);
-        measures[6] = Some(if v < 35.0 { 0.0 } else { round1(v) });
+        let v = normal(rng, 52.0, 15.0).clamp(0.0, 80.0);
+        measures[Measure::RigidityImprovement] = Some(if v < 35.0 { 0.0 } else { round1(v) });
     }
     let mut b = [0u8; 16];
     for chunk in b.chunks_mut(8) {
@@ -94,47 +80,43 @@ pub fn evaluation(rng: &mut Rng, now_ms: i64, span_ms: i64, patients: u64) -> De
     DemoEvaluation {
         client_uuid: uuid::Builder::from_random_bytes(b).into_uuid().to_string(),
         patient_id: format!("P-{patient:05}"),
-        recorded_at: now_ms - (rng.unit() * span_ms as f64) as i64,
-        limb: if rng.below(2) == 0 { "left" } else { "right" },
-        methodology: if passive { "passive" } else { "active" },
+        recorded_at: now_ms - (rng.uniform() * span_ms as f64) as i64,
+        limb: if rng.below(2) == 0 {
+            Limb::Left
+        } else {
+            Limb::Right
+        },
+        methodology: if passive {
+            Methodology::Passive
+        } else {
+            Methodology::Active
+        },
         measures,
     }
 }
 
 /// Stores many evaluations fast: multi-row inserts inside one transaction per batch.
 /// `user_institutions` are (user id, institution id) pairs the evaluations are spread over.
-/// Returns the ids in insertion order.
 pub async fn bulk_insert(
     db: &Db,
     user_institutions: &[(i64, i64)],
     evaluations: &[DemoEvaluation],
-    rng: &mut Rng,
+    rng: &mut SimRng,
 ) -> Result<(), sqlx::Error> {
     if user_institutions.is_empty() {
         return Ok(());
     }
-    const COLS: usize = 15;
     const BATCH: usize = 400;
     let now = super::now_ms();
     for batch in evaluations.chunks(BATCH) {
-        let mut sql = String::from(
-            "INSERT INTO evaluations (client_uuid, user_id, institution_id, patient_id, recorded_at, limb, \
-             methodology, max_flexion, max_extension, max_pronation, max_supination, max_radial_deviation, \
-             max_ulnar_deviation, max_rigidity_improvement, created_at) VALUES ",
+        let rows: Vec<String> = (0..batch.len())
+            .map(|r| format!("({})", placeholders(r * INSERT_VALUES + 1, INSERT_VALUES)))
+            .collect();
+        let sql = format!(
+            "INSERT INTO evaluations ({}) VALUES {}",
+            *INSERT_COLUMNS,
+            rows.join(",")
         );
-        for r in 0..batch.len() {
-            if r > 0 {
-                sql.push(',');
-            }
-            sql.push('(');
-            for c in 0..COLS {
-                if c > 0 {
-                    sql.push(',');
-                }
-                sql.push_str(&format!("${}", r * COLS + c + 1));
-            }
-            sql.push(')');
-        }
         let mut q = sqlx::query(sqlx::AssertSqlSafe(sql));
         for e in batch {
             let (user, inst) =
@@ -145,18 +127,17 @@ pub async fn bulk_insert(
                 .bind(inst)
                 .bind(e.patient_id.clone())
                 .bind(e.recorded_at)
-                .bind(e.limb)
-                .bind(e.methodology);
-            for m in e.measures {
-                q = q.bind(m);
+                .bind(e.limb.as_str())
+                .bind(e.methodology.as_str());
+            for v in e.measures.values() {
+                q = q.bind(*v);
             }
-            q = q.bind(now);
+            q = q.bind(0_i64).bind(now);
         }
         let mut tx = db.pool().begin().await?;
         q.execute(&mut *tx).await?;
         tx.commit().await?;
     }
-    debug_assert_eq!(MEASURES.len(), 7);
     Ok(())
 }
 
@@ -169,10 +150,14 @@ mod tests {
         let mut rng = Rng::seeded(7);
         for _ in 0..2000 {
             let e = evaluation(&mut rng, 1_000_000_000_000, 86_400_000, 50);
-            for (i, m) in e.measures.iter().enumerate() {
-                if let Some(v) = m {
-                    let max = if i == 6 { 80.0 } else { 95.0 };
-                    assert!((0.0..=max).contains(v), "{i}: {v}");
+            for (m, v) in e.measures.iter() {
+                if let Some(v) = v {
+                    let max = if m == Measure::RigidityImprovement {
+                        80.0
+                    } else {
+                        95.0
+                    };
+                    assert!((0.0..=max).contains(v), "{m:?}: {v}");
                 }
             }
             assert!(

@@ -1,24 +1,15 @@
 //! Evaluations (SPEC §6): the maxima of one measurement session, its raw log, and who made it.
 
 use super::{Bind, Db, Where, bind_all, flag, is_unique_violation, like_pattern, now_ms};
+use crate::domain::{EvaluationRecord, Limb, Measure, Measures, Methodology};
 use sha2::{Digest, Sha256};
 use sqlx::FromRow;
 use sqlx::Row as _;
 use sqlx::any::AnyRow;
+use std::sync::LazyLock;
 
 /// Largest raw log the server keeps (a 20-minute session at 22 Hz is well under 1 MiB).
 pub const MAX_RAW_LOG_BYTES: usize = 16 * 1024 * 1024;
-
-/// The movements whose maxima an evaluation records, in table order.
-pub const MEASURES: [(&str, &str); 7] = [
-    ("max_flexion", "Flexion"),
-    ("max_extension", "Extension"),
-    ("max_pronation", "Pronation"),
-    ("max_supination", "Supination"),
-    ("max_radial_deviation", "Radial dev."),
-    ("max_ulnar_deviation", "Ulnar dev."),
-    ("max_rigidity_improvement", "Rigidity impr."),
-];
 
 /// One evaluation with its owner and institution.
 #[derive(Clone, Debug)]
@@ -31,24 +22,12 @@ pub struct Evaluation {
     pub patient_id: String,
     /// When the evaluation was recorded (UTC ms).
     pub recorded_at: i64,
-    /// `left` or `right`.
-    pub limb: String,
-    /// `active` or `passive`.
-    pub methodology: String,
-    /// Maximum flexion, degrees.
-    pub max_flexion: Option<f64>,
-    /// Maximum extension, degrees.
-    pub max_extension: Option<f64>,
-    /// Maximum pronation, degrees.
-    pub max_pronation: Option<f64>,
-    /// Maximum supination, degrees.
-    pub max_supination: Option<f64>,
-    /// Maximum radial deviation, degrees.
-    pub max_radial_deviation: Option<f64>,
-    /// Maximum ulnar deviation, degrees.
-    pub max_ulnar_deviation: Option<f64>,
-    /// Maximum rigidity improvement, percent.
-    pub max_rigidity_improvement: Option<f64>,
+    /// The limb evaluated.
+    pub limb: Limb,
+    /// Active or passive.
+    pub methodology: Methodology,
+    /// The maxima; `None` where a movement was not measured.
+    pub measures: Measures,
     /// Discarded evaluations are hidden from users and greyed for administrators.
     pub discarded: bool,
     /// Who recorded it.
@@ -76,15 +55,9 @@ impl<'r> sqlx::FromRow<'r, AnyRow> for Evaluation {
             client_uuid: r.try_get("client_uuid")?,
             patient_id: r.try_get("patient_id")?,
             recorded_at: r.try_get("recorded_at")?,
-            limb: r.try_get("limb")?,
-            methodology: r.try_get("methodology")?,
-            max_flexion: r.try_get("max_flexion")?,
-            max_extension: r.try_get("max_extension")?,
-            max_pronation: r.try_get("max_pronation")?,
-            max_supination: r.try_get("max_supination")?,
-            max_radial_deviation: r.try_get("max_radial_deviation")?,
-            max_ulnar_deviation: r.try_get("max_ulnar_deviation")?,
-            max_rigidity_improvement: r.try_get("max_rigidity_improvement")?,
+            limb: named(r, "limb")?,
+            methodology: named(r, "methodology")?,
+            measures: Measures::try_from_fn(|m| r.try_get(m.column()))?,
             discarded: flag(r, "discarded")?,
             user_id: r.try_get("user_id")?,
             username: r.try_get("username")?,
@@ -98,28 +71,37 @@ impl<'r> sqlx::FromRow<'r, AnyRow> for Evaluation {
     }
 }
 
-impl Evaluation {
-    /// The seven maxima in [`MEASURES`] order.
-    pub fn measures(&self) -> [Option<f64>; 7] {
-        [
-            self.max_flexion,
-            self.max_extension,
-            self.max_pronation,
-            self.max_supination,
-            self.max_radial_deviation,
-            self.max_ulnar_deviation,
-            self.max_rigidity_improvement,
-        ]
-    }
+/// Reads a text column holding one of the core's lowercase names (`left`, `passive`).
+fn named<T>(r: &AnyRow, col: &str) -> Result<T, sqlx::Error>
+where
+    T: std::str::FromStr,
+    T::Err: std::error::Error + Send + Sync + 'static,
+{
+    r.try_get::<String, _>(col)?
+        .parse()
+        .map_err(|e| sqlx::Error::ColumnDecode {
+            index: col.to_owned(),
+            source: Box::new(e),
+        })
 }
 
-const SELECT_EVAL: &str = "SELECT e.id, e.client_uuid, e.patient_id, e.recorded_at, e.limb, e.methodology, \
-    e.max_flexion, e.max_extension, e.max_pronation, e.max_supination, e.max_radial_deviation, \
-    e.max_ulnar_deviation, e.max_rigidity_improvement, e.discarded, e.user_id, u.username, \
-    u.first_name, u.last_name, e.institution_id, i.name AS institution_name, \
-    r.size_bytes AS raw_log_size, e.created_at \
-    FROM evaluations e JOIN users u ON u.id = e.user_id JOIN institutions i ON i.id = e.institution_id \
-    LEFT JOIN raw_logs r ON r.evaluation_id = e.id";
+/// The measure columns, `{prefix}max_flexion, …`, in [`Measure::ALL`] order.
+pub(crate) fn measure_columns(prefix: &str) -> String {
+    Measure::ALL
+        .map(|m| format!("{prefix}{}", m.column()))
+        .join(", ")
+}
+
+static SELECT_EVAL: LazyLock<String> = LazyLock::new(|| {
+    format!(
+        "SELECT e.id, e.client_uuid, e.patient_id, e.recorded_at, e.limb, e.methodology, {}, \
+         e.discarded, e.user_id, u.username, u.first_name, u.last_name, e.institution_id, \
+         i.name AS institution_name, r.size_bytes AS raw_log_size, e.created_at \
+         FROM evaluations e JOIN users u ON u.id = e.user_id JOIN institutions i ON i.id = e.institution_id \
+         LEFT JOIN raw_logs r ON r.evaluation_id = e.id",
+        measure_columns("e.")
+    )
+});
 
 /// Whose evaluations a query may see. Every query takes one, so no route can forget it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -160,12 +142,12 @@ pub struct EvaluationFilter {
     pub from_ms: Option<i64>,
     /// Recorded before (UTC ms).
     pub to_ms: Option<i64>,
-    /// `left` / `right`.
-    pub limb: Option<String>,
-    /// `active` / `passive`.
-    pub methodology: Option<String>,
-    /// Minimum of each maximum, in [`MEASURES`] order.
-    pub min: [Option<f64>; 7],
+    /// Only this limb.
+    pub limb: Option<Limb>,
+    /// Only this methodology.
+    pub methodology: Option<Methodology>,
+    /// At least this much of each maximum.
+    pub min: Measures,
     /// Username or name of the clinician contains.
     pub user: Option<String>,
     /// Institution name contains (administrators).
@@ -191,15 +173,15 @@ fn filter_where(scope: Scope, f: &EvaluationFilter) -> Where {
     if let Some(t) = f.to_ms {
         w.push("e.recorded_at < ?", [Bind::Int(t)]);
     }
-    if let Some(l) = &f.limb {
-        w.push("e.limb = ?", [Bind::Text(l.clone())]);
+    if let Some(l) = f.limb {
+        w.push("e.limb = ?", [Bind::Text(l.as_str().to_owned())]);
     }
-    if let Some(m) = &f.methodology {
-        w.push("e.methodology = ?", [Bind::Text(m.clone())]);
+    if let Some(m) = f.methodology {
+        w.push("e.methodology = ?", [Bind::Text(m.as_str().to_owned())]);
     }
-    for ((col, _), min) in MEASURES.iter().zip(f.min) {
-        if let Some(v) = min {
-            w.push(&format!("e.{col} >= ?"), [Bind::Float(v)]);
+    for (m, min) in f.min.iter() {
+        if let Some(v) = *min {
+            w.push(&format!("e.{} >= ?", m.column()), [Bind::Float(v)]);
         }
     }
     if let Some(u) = f.user.as_deref().filter(|s| !s.is_empty()) {
@@ -249,7 +231,7 @@ pub async fn list(
     super::fetch_page(
         db,
         &format!("evaluations e{joins}"),
-        SELECT_EVAL,
+        &SELECT_EVAL,
         "ORDER BY e.recorded_at DESC, e.id DESC",
         w,
         limit,
@@ -263,7 +245,7 @@ pub async fn get(db: &Db, scope: Scope, id: i64) -> Result<Option<Evaluation>, s
     let mut w = Where::default();
     w.push("e.id = ?", [Bind::Int(id)]);
     scope.apply(&mut w);
-    let sql = format!("{SELECT_EVAL} {}", w.sql());
+    let sql = format!("{} {}", *SELECT_EVAL, w.sql());
     bind_all!(
         sqlx::query_as::<_, Evaluation>(sqlx::AssertSqlSafe(sql)),
         w.binds
@@ -348,15 +330,55 @@ pub struct NewEvaluation {
     pub patient_id: String,
     /// When it was recorded (UTC ms).
     pub recorded_at: i64,
-    /// `left` / `right`.
-    pub limb: String,
-    /// `active` / `passive`.
-    pub methodology: String,
-    /// Maxima in [`MEASURES`] order.
-    pub measures: [Option<f64>; 7],
+    /// The limb evaluated.
+    pub limb: Limb,
+    /// Active or passive.
+    pub methodology: Methodology,
+    /// The maxima.
+    pub measures: Measures,
     /// Raw log file name and bytes, if any.
     pub raw_log: Option<(String, Vec<u8>)>,
 }
+
+impl NewEvaluation {
+    /// The core's finished record, recorded by `user_id`.
+    pub fn from_record(
+        record: &EvaluationRecord,
+        user_id: i64,
+        raw_log: Option<(String, Vec<u8>)>,
+    ) -> NewEvaluation {
+        NewEvaluation {
+            client_uuid: record.client_uuid.clone(),
+            user_id,
+            patient_id: record.patient_id.clone(),
+            recorded_at: record.date_time,
+            limb: record.limb,
+            methodology: record.methodology,
+            measures: Measures::from_record(record),
+            raw_log,
+        }
+    }
+}
+
+/// `$from, $from+1, …` for `count` values.
+pub(crate) fn placeholders(from: usize, count: usize) -> String {
+    (from..from + count)
+        .map(|n| format!("${n}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Columns of an inserted evaluation, in bind order.
+pub(crate) static INSERT_COLUMNS: LazyLock<String> = LazyLock::new(|| {
+    format!(
+        "client_uuid, user_id, institution_id, patient_id, recorded_at, limb, methodology, {}, \
+         discarded, created_at",
+        measure_columns("")
+    )
+});
+
+/// How many values [`INSERT_COLUMNS`] takes.
+pub(crate) const INSERT_VALUES: usize = 9 + Measure::COUNT;
 
 /// Why an evaluation could not be stored.
 #[derive(Debug, thiserror::Error)]
@@ -401,30 +423,23 @@ pub async fn insert(db: &Db, e: &NewEvaluation) -> Result<i64, InsertError> {
         return Err(InsertError::NoInstitution);
     };
     let now = now_ms();
-    let row: Result<(i64,), sqlx::Error> = sqlx::query_as(
-        "INSERT INTO evaluations (client_uuid, user_id, institution_id, patient_id, recorded_at, limb, methodology, \
-         max_flexion, max_extension, max_pronation, max_supination, max_radial_deviation, max_ulnar_deviation, \
-         max_rigidity_improvement, discarded, created_at) \
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16) RETURNING id",
-    )
-    .bind(&e.client_uuid)
-    .bind(e.user_id)
-    .bind(institution_id)
-    .bind(&e.patient_id)
-    .bind(e.recorded_at)
-    .bind(&e.limb)
-    .bind(&e.methodology)
-    .bind(e.measures[0])
-    .bind(e.measures[1])
-    .bind(e.measures[2])
-    .bind(e.measures[3])
-    .bind(e.measures[4])
-    .bind(e.measures[5])
-    .bind(e.measures[6])
-    .bind(0_i64)
-    .bind(now)
-    .fetch_one(&mut *tx)
-    .await;
+    let sql = format!(
+        "INSERT INTO evaluations ({}) VALUES ({}) RETURNING id",
+        *INSERT_COLUMNS,
+        placeholders(1, INSERT_VALUES)
+    );
+    let mut q = sqlx::query_as(sqlx::AssertSqlSafe(sql))
+        .bind(&e.client_uuid)
+        .bind(e.user_id)
+        .bind(institution_id)
+        .bind(&e.patient_id)
+        .bind(e.recorded_at)
+        .bind(e.limb.as_str())
+        .bind(e.methodology.as_str());
+    for v in e.measures.values() {
+        q = q.bind(*v);
+    }
+    let row: Result<(i64,), sqlx::Error> = q.bind(0_i64).bind(now).fetch_one(&mut *tx).await;
     let id = match row {
         Ok((id,)) => id,
         Err(err) if is_unique_violation(&err) => {

@@ -384,8 +384,8 @@ pub async fn add_evaluation(
             user_id: user,
             patient_id: patient.to_owned(),
             recorded_at: at_ms,
-            limb: limb.to_owned(),
-            methodology: "active".to_owned(),
+            limb: limb.parse().expect("left or right"),
+            methodology: bioglove::domain::Methodology::Active,
             measures: [
                 Some(flexion),
                 Some(60.0),
@@ -394,7 +394,8 @@ pub async fn add_evaluation(
                 Some(20.0),
                 None,
                 None,
-            ],
+            ]
+            .into(),
             raw_log: raw.then(|| (format!("{patient} 14122026 101500"), RAW_LOG.to_vec())),
         },
     )

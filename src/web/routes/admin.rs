@@ -1,11 +1,10 @@
-//! Administrator pages: every evaluation, users, institutions, the audit trail.
+//! Administrator pages: users, institutions, the audit trail. (The administrators' evaluation
+//! table lives with the other evaluation pages, in `routes::evaluations::admin`.)
 
-use super::evaluations::{
-    Caller, FilterQuery, discard_or_restore, list_response, load_table, with_message,
-};
+use super::paging::{self, Pager};
+use super::respond::{Caller, actor, with_message};
 use super::{path_id, see_other};
-use crate::db::audit::{self, Action, Actor, AuditFilter};
-use crate::db::evaluations::{self as evals, Scope};
+use crate::db::audit::{self, Action, AuditFilter};
 use crate::db::institutions::{self, Institution, InstitutionError};
 use crate::db::users::{self, User, UserFilter};
 use crate::web::error::{AppError, render};
@@ -26,19 +25,6 @@ use serde::Deserialize;
 pub fn router() -> Router<AppState> {
     let back = |to: &'static str| move || async move { see_other(to) };
     Router::new()
-        .route("/admin/evaluations", get(evaluations))
-        .route(
-            "/admin/evaluations/{id}/discard",
-            post(discard).get(back("/admin/evaluations")),
-        )
-        .route(
-            "/admin/evaluations/{id}/revalidate",
-            post(revalidate).get(back("/admin/evaluations")),
-        )
-        .route(
-            "/admin/evaluations/{id}/delete",
-            get(delete_page).post(delete),
-        )
         .route("/admin/users", get(users_page))
         .route(
             "/admin/users/{id}/activate",
@@ -61,136 +47,6 @@ pub fn router() -> Router<AppState> {
             post(rename_institution).get(back("/admin/institutions")),
         )
         .route("/admin/audit", get(audit_page))
-}
-
-fn actor(me: &User, ip: String) -> Actor {
-    Actor {
-        user_id: Some(me.id),
-        name: me.username.clone(),
-        ip,
-    }
-}
-
-async fn evaluations(
-    State(state): State<AppState>,
-    ctx: Ctx,
-    Admin(me): Admin,
-    Htmx(htmx): Htmx,
-    Query(q): Query<FilterQuery>,
-) -> Result<Response, AppError> {
-    let table = load_table(&state, &me, Scope::Everything, true, &q).await?;
-    Ok(list_response(ctx, htmx, "All evaluations".into(), q, table))
-}
-
-async fn discard(
-    State(state): State<AppState>,
-    ctx: Ctx,
-    Admin(me): Admin,
-    ClientIp(ip): ClientIp,
-    Htmx(htmx): Htmx,
-    Path(id): Path<String>,
-    Form(q): Form<FilterQuery>,
-) -> Result<Response, AppError> {
-    let caller = Caller { ctx, me, ip, htmx };
-    discard_or_restore(&state, caller, path_id(&id)?, true, q, true).await
-}
-
-async fn revalidate(
-    State(state): State<AppState>,
-    ctx: Ctx,
-    Admin(me): Admin,
-    ClientIp(ip): ClientIp,
-    Htmx(htmx): Htmx,
-    Path(id): Path<String>,
-    Form(q): Form<FilterQuery>,
-) -> Result<Response, AppError> {
-    discard_or_restore(
-        &state,
-        Caller { ctx, me, ip, htmx },
-        path_id(&id)?,
-        false,
-        q,
-        true,
-    )
-    .await
-}
-
-#[derive(Template)]
-#[template(path = "admin/delete.html")]
-struct DeletePage {
-    ctx: Ctx,
-    e: evals::Evaluation,
-    when: String,
-    iso: String,
-}
-
-async fn delete_page(
-    State(state): State<AppState>,
-    ctx: Ctx,
-    Admin(_): Admin,
-    Path(id): Path<String>,
-) -> Result<Response, AppError> {
-    let e = evals::get(&state.db, Scope::Everything, path_id(&id)?)
-        .await?
-        .ok_or(AppError::NotFound)?;
-    Ok(render(&DeletePage {
-        ctx,
-        when: views::display_utc(e.recorded_at),
-        iso: views::iso_utc(e.recorded_at),
-        e,
-    }))
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(default)]
-struct DeleteForm {
-    confirm: String,
-}
-
-async fn delete(
-    State(state): State<AppState>,
-    ctx: Ctx,
-    Admin(me): Admin,
-    ClientIp(ip): ClientIp,
-    Path(id): Path<String>,
-    Form(f): Form<DeleteForm>,
-) -> Result<Response, AppError> {
-    let id = path_id(&id)?;
-    let e = evals::get(&state.db, Scope::Everything, id)
-        .await?
-        .ok_or(AppError::NotFound)?;
-    if f.confirm != "yes" {
-        return Err(AppError::BadRequest(
-            "Confirm the deletion by ticking the box.".into(),
-        ));
-    }
-    if evals::delete(&state.db, id).await? {
-        let detail = format!(
-            "patient {}, recorded {}, by {}, {}",
-            e.patient_id,
-            views::display_utc(e.recorded_at),
-            e.username,
-            e.institution_name
-        );
-        audit::record(
-            &state.db,
-            &actor(&me, ip),
-            Action::EvaluationDeleted,
-            &format!("evaluation #{id}"),
-            &detail,
-        )
-        .await?;
-    }
-    set_flash(
-        &ctx.session,
-        "ok",
-        format!(
-            "Evaluation of patient {} deleted permanently.",
-            e.patient_id
-        ),
-    )
-    .await?;
-    Ok(see_other("/admin/evaluations"))
 }
 
 /// Query of the users table.
@@ -581,20 +437,7 @@ struct AuditRow {
 struct AuditTable {
     rows: Vec<AuditRow>,
     total: i64,
-    page: i64,
-    pages: i64,
-    query: String,
-}
-
-impl AuditTable {
-    fn page_url(&self, p: impl std::borrow::Borrow<i64>) -> String {
-        let p = *p.borrow();
-        if self.query.is_empty() {
-            format!("/admin/audit?page={p}")
-        } else {
-            format!("/admin/audit?{}&page={p}", self.query)
-        }
-    }
+    pager: Pager,
 }
 
 #[derive(Template)]
@@ -623,16 +466,10 @@ async fn audit_page(
         text: Some(q.q.trim().chars().take(100).collect()),
         action: Action::parse(&q.action),
     };
-    let size = 50;
-    let page = forms::page_number(&q.page);
-    let (mut entries, total) = audit::list(&state.db, &filter, size, (page - 1) * size).await?;
-    let pages = ((total + size - 1) / size).max(1);
-    let mut page = page;
-    if page > pages {
-        // Past the end (an old link, a hand-typed number): show the last page.
-        page = pages;
-        (entries, _) = audit::list(&state.db, &filter, size, (page - 1) * size).await?;
-    }
+    let page = paging::load(forms::page_number(&q.page), 50, |limit, offset| {
+        audit::list(&state.db, &filter, limit, offset)
+    })
+    .await?;
     let mut query = form_urlencoded::Serializer::new(String::new());
     if !q.q.is_empty() {
         query.append_pair("q", &q.q);
@@ -641,7 +478,10 @@ async fn audit_page(
         query.append_pair("action", &q.action);
     }
     let table = AuditTable {
-        rows: entries
+        pager: Pager::new("/admin/audit", query.finish(), &page),
+        total: page.total,
+        rows: page
+            .rows
             .into_iter()
             .map(|e| AuditRow {
                 iso: views::iso_utc(e.at),
@@ -653,10 +493,6 @@ async fn audit_page(
                 ip: e.ip,
             })
             .collect(),
-        total,
-        page,
-        pages,
-        query: query.finish(),
     };
     Ok(if htmx {
         render(&AuditPartial { table })

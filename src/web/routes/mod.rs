@@ -3,7 +3,10 @@
 pub mod account;
 pub mod admin;
 pub mod auth;
+pub mod download;
 pub mod evaluations;
+pub mod paging;
+pub mod respond;
 
 use super::error::AppError;
 use super::session::CurrentUser;
