@@ -1,9 +1,9 @@
 //! Command line: `bioglove <command>`, and the arguments of the web platform's commands.
-use crate::config::{
+use anyhow::Context as _;
+use bioglove::config::{
     DEFAULT_BIND, DEFAULT_DATABASE_URL, DEFAULT_ONE_TIME_PASSWORD_HOURS,
     DEFAULT_SESSION_IDLE_HOURS, HOURS, Settings,
 };
-use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand};
 use std::net::SocketAddr;
 
@@ -41,7 +41,7 @@ enum Command {
     /// Run a scenario of the virtual glove: its wire stream to a file, stdout or a live pty.
     Simulate(bioglove_tools::simulate::SimulateArgs),
     /// Serve the glove on a serial port to the evaluation page, as a WebSocket on loopback.
-    Bridge(crate::bridge::BridgeArgs),
+    Bridge(bioglove::bridge::BridgeArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -58,24 +58,27 @@ enum BenchCommand {
 pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Serve(args) => block_on(crate::web::startup::serve(args.settings(), args.demo)),
+        Command::Serve(args) => block_on(bioglove::web::startup::serve(args.settings(), args.demo)),
         Command::Institution {
             cmd: InstitutionCommand::Create { name, db },
-        } => block_on(crate::accounts::create_institution(&db.database_url, &name)),
+        } => block_on(bioglove::accounts::create_institution(
+            &db.database_url,
+            &name,
+        )),
         Command::Institution {
             cmd: InstitutionCommand::List { db },
-        } => block_on(crate::accounts::list_institutions(&db.database_url)),
+        } => block_on(bioglove::accounts::list_institutions(&db.database_url)),
         Command::User {
             cmd: UserCommand::Create(a),
         } => {
             // Wrong names are reported before the password is asked for.
             let account = a.account()?;
-            let password = crate::accounts::read_password()?;
+            let password = bioglove::accounts::read_password()?;
             block_on(account.create(&a.db.database_url, &password))
         }
         Command::Bench {
             which: BenchCommand::Table(a),
-        } => block_on(crate::bench::table::run(
+        } => block_on(bioglove::bench::table::run(
             a.rows,
             a.iterations,
             a.database_url,
@@ -89,7 +92,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::Tune(args) => bioglove_tools::tune::run(&args),
         Command::Replay(args) => bioglove_tools::replay::run(&args),
         Command::Simulate(args) => bioglove_tools::simulate::run(&args),
-        Command::Bridge(args) => crate::bridge::run(args),
+        Command::Bridge(args) => bioglove::bridge::run(args),
     }
 }
 
@@ -199,8 +202,8 @@ pub struct UserCreateArgs {
 
 impl UserCreateArgs {
     /// The account to create, its names checked.
-    pub fn account(&self) -> anyhow::Result<crate::accounts::NewAccount> {
-        crate::accounts::NewAccount::new(
+    pub fn account(&self) -> anyhow::Result<bioglove::accounts::NewAccount> {
+        bioglove::accounts::NewAccount::new(
             &self.username,
             self.institution.clone(),
             &self.first_name,
@@ -268,7 +271,7 @@ mod tests {
 
     #[test]
     fn the_dockerfile_sets_only_variables_the_binary_reads() {
-        let mut read = vec![crate::config::LOG_ENV.to_owned()];
+        let mut read = vec![bioglove::config::LOG_ENV.to_owned()];
         flag_env_vars(&Cli::command(), &mut read);
         read.sort();
         read.dedup();
@@ -285,7 +288,7 @@ mod tests {
             );
         }
         assert!(
-            set.iter().any(|v| v == crate::config::LOG_ENV),
+            set.iter().any(|v| v == bioglove::config::LOG_ENV),
             "the image sets its log level"
         );
     }

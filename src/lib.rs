@@ -1,12 +1,12 @@
-//! BioGlove: the web server, the serial bridge and the `bioglove` command line; the research
-//! tools it runs live in the `bioglove-tools` crate.
+//! BioGlove: the web server, the serial bridge and what their commands run; the `bioglove`
+//! binary (src/main.rs, src/cli.rs) adds the research tools of the `bioglove-tools` crate.
 pub mod accounts;
 pub mod bench;
 pub mod bridge;
-pub mod cli;
 pub mod config;
 pub mod db;
 pub mod demo;
+pub mod domain;
 pub mod http_client;
 pub mod password;
 pub mod random;

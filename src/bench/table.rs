@@ -74,7 +74,7 @@ pub async fn run(
     users::create(&db, &new).await?;
 
     let t0 = Instant::now();
-    let mut rng = demo::Rng::seeded(42);
+    let mut rng = bioglove_sim::rng::SimRng::new(42);
     let now = crate::db::now_ms();
     let seeded: Vec<_> = (0..rows)
         .map(|_| demo::evaluation(&mut rng, now, 3 * 365 * 86_400_000, 5_000))
