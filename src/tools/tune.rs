@@ -202,6 +202,7 @@ fn gains_json(c: &FilterConfig) -> serde_json::Value {
     match *c {
         FilterConfig::Madgwick { beta } => json!({ "beta": beta }),
         FilterConfig::Mahony { kp, ki } => json!({ "kp": kp, "ki": ki }),
+        FilterConfig::Vqf { tau_acc, tau_mag } => json!({ "tau_acc": tau_acc, "tau_mag": tau_mag }),
     }
 }
 
@@ -209,6 +210,9 @@ fn gains_text(c: &FilterConfig) -> String {
     match *c {
         FilterConfig::Madgwick { beta } => format!("β = {beta}"),
         FilterConfig::Mahony { kp, ki } => format!("Kp = {kp}, Ki = {ki}"),
+        FilterConfig::Vqf { tau_acc, tau_mag } => {
+            format!("τ_acc = {tau_acc} s, τ_mag = {tau_mag} s")
+        }
     }
 }
 
@@ -477,6 +481,7 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
         write_sweep_csv(&args.out.join("madgwick.csv"), "beta", s, |c| match *c {
             FilterConfig::Madgwick { beta } => format!("{beta}"),
             FilterConfig::Mahony { .. } => String::new(),
+            FilterConfig::Vqf { .. } => String::new(),
         })?;
         let betas: Vec<f64> = args.beta.values();
         let raw: Vec<[f64; 3]> = s.metrics.iter().map(|m| m.rmse_deg).collect();
@@ -491,11 +496,13 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
         write_sweep_csv(&args.out.join("mahony.csv"), "kp,ki", s, |c| match *c {
             FilterConfig::Mahony { kp, ki } => format!("{kp},{ki}"),
             FilterConfig::Madgwick { .. } => String::new(),
+            FilterConfig::Vqf { .. } => String::new(),
         })?;
         let distance: Vec<f64> = s.metrics.iter().map(|m| s.distance(m)).collect();
         let marked = s.global().and_then(|i| match s.configs[i] {
             FilterConfig::Mahony { kp, ki } => Some((kp, ki)),
             FilterConfig::Madgwick { .. } => None,
+            FilterConfig::Vqf { .. } => None,
         });
         write_file(
             &args.out.join("mahony_map.svg"),

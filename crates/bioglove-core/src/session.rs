@@ -605,6 +605,7 @@ impl EvaluationSession {
         let gains_ok = match setup.filter {
             FilterConfig::Madgwick { beta } => [beta, 0.0],
             FilterConfig::Mahony { kp, ki } => [kp, ki],
+            FilterConfig::Vqf { tau_acc, tau_mag } => [tau_acc, tau_mag],
         }
         .iter()
         .all(|g| g.is_finite() && *g >= 0.0);
@@ -1039,5 +1040,8 @@ fn filter_description(filter: &FilterConfig) -> String {
     match filter {
         FilterConfig::Madgwick { beta } => format!("madgwick:beta={beta}"),
         FilterConfig::Mahony { kp, ki } => format!("mahony:kp={kp}:ki={ki}"),
+        FilterConfig::Vqf { tau_acc, tau_mag } => {
+            format!("vqf:tau_acc={tau_acc}:tau_mag={tau_mag}")
+        }
     }
 }

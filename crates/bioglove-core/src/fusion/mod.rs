@@ -1,4 +1,4 @@
-//! Orientation filters behind one trait: Madgwick (MARG and IMU-only) and Mahony.
+//! Orientation filters behind one trait: Madgwick (MARG and IMU-only), Mahony and VQF.
 //!
 //! # Frames and units
 //!
@@ -58,6 +58,10 @@
 //!   up leading the truth by part of a step's rotation (≈2° at 45 °/s and 22 Hz on noise-free
 //!   data), and Mahony's integral term partly reads that lag as gyro bias.
 //!
+//! VQF ([`Vqf`], the `vqf-rs` crate) follows the same contract; how it starts, which readings it
+//! refuses and how a filter designed for a fixed rate copes with a variable dt is in its
+//! [module docs](vqf).
+//!
 //! `bioglove bench broad` runs these filters on BROAD: on the 14 developer trials Madgwick
 //! β = 0.106 gives mean total RMSEs of 4.35° (native rate) and 7.31° (22 Hz blocks), every trial
 //! within 0.005° of the dataset's Python reference figures when its zero-gyro quirk (below) is
@@ -72,10 +76,12 @@ pub mod init;
 mod madgwick;
 mod mahony;
 mod tracker;
+pub mod vqf;
 
 pub use madgwick::Madgwick;
 pub use mahony::Mahony;
 pub use tracker::{ImuTracker, MAX_DT_S, MagContext, MagGate, MagObservation, MagRejection};
+pub use vqf::{DEFAULT_VQF_TAU_ACC_S, DEFAULT_VQF_TAU_MAG_S, Vqf};
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -127,6 +133,13 @@ pub enum FilterConfig {
         /// Integral gain: rad/s² per unit of vector error.
         ki: f64,
     },
+    /// VQF (Laidig & Seel 2023): gyro bias estimation, magnetic disturbance rejection.
+    Vqf {
+        /// Accelerometer low-pass time constant τ_acc, s (larger trusts the gyro more).
+        tau_acc: f64,
+        /// Heading correction time constant τ_mag, s.
+        tau_mag: f64,
+    },
 }
 
 impl Default for FilterConfig {
@@ -139,8 +152,8 @@ impl Default for FilterConfig {
 /// Why a filter name could not be parsed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ParseFilterError {
-    /// Not one of `default`, `madgwick`, `mahony`.
-    #[error("unknown filter {0:?} (expected default, madgwick or mahony)")]
+    /// Not one of `default`, `madgwick`, `mahony`, `vqf`.
+    #[error("unknown filter {0:?} (expected default, madgwick, mahony or vqf)")]
     UnknownFilter(String),
     /// A parameter was malformed, unknown, repeated or out of range.
     #[error("bad parameter {param:?} for filter {filter}: {reason}")]
@@ -171,26 +184,36 @@ impl FilterConfig {
         }
     }
 
+    /// VQF with the reference's parameters (τ_acc = 3 s, τ_mag = 9 s).
+    pub const fn vqf_default() -> Self {
+        FilterConfig::Vqf {
+            tau_acc: DEFAULT_VQF_TAU_ACC_S,
+            tau_mag: DEFAULT_VQF_TAU_MAG_S,
+        }
+    }
+
     /// A fresh filter with this configuration.
     pub fn build(&self) -> Box<dyn OrientationFilter> {
         match *self {
             FilterConfig::Madgwick { beta } => Box::new(Madgwick::new(beta)),
             FilterConfig::Mahony { kp, ki } => Box::new(Mahony::new(kp, ki)),
+            FilterConfig::Vqf { tau_acc, tau_mag } => Box::new(Vqf::new(tau_acc, tau_mag)),
         }
     }
 
-    /// The filter's name: `madgwick` or `mahony`.
+    /// The filter's name: `madgwick`, `mahony` or `vqf`.
     pub fn name(&self) -> &'static str {
         match self {
             FilterConfig::Madgwick { .. } => "madgwick",
             FilterConfig::Mahony { .. } => "mahony",
+            FilterConfig::Vqf { .. } => "vqf",
         }
     }
 
-    /// Parses `default`, `madgwick` or `mahony`, optionally with gains after colons:
+    /// Parses `default`, `madgwick`, `mahony` or `vqf`, optionally with gains after colons:
     /// `madgwick:0.08` or `madgwick:beta=0.08`; `mahony:1:0.3` (Kp then Ki) or
-    /// `mahony:kp=1:ki=0.3`. Missing gains take the defaults. Case-insensitive; gains must be
-    /// finite and ≥ 0.
+    /// `mahony:kp=1:ki=0.3`; `vqf:3:9` (τ_acc then τ_mag, s) or `vqf:tau_acc=3:tau_mag=9`.
+    /// Missing gains take the defaults. Case-insensitive; gains must be finite and ≥ 0.
     pub fn parse(name: &str) -> Result<FilterConfig, ParseFilterError> {
         let mut parts = name.trim().split(':');
         let head = parts.next().unwrap_or("").trim().to_ascii_lowercase();
@@ -201,6 +224,11 @@ impl FilterConfig {
                 "mahony",
                 &["kp", "ki"],
                 vec![DEFAULT_MAHONY_KP, DEFAULT_MAHONY_KI],
+            ),
+            "vqf" => (
+                "vqf",
+                &["tau_acc", "tau_mag"],
+                vec![DEFAULT_VQF_TAU_ACC_S, DEFAULT_VQF_TAU_MAG_S],
             ),
             _ => return Err(ParseFilterError::UnknownFilter(name.to_string())),
         };
@@ -238,6 +266,10 @@ impl FilterConfig {
             "mahony" => FilterConfig::Mahony {
                 kp: values[0],
                 ki: values[1],
+            },
+            "vqf" => FilterConfig::Vqf {
+                tau_acc: values[0],
+                tau_mag: values[1],
             },
             _ => FilterConfig::default(),
         })
@@ -420,6 +452,14 @@ mod tests {
             FilterConfig::parse("mahony"),
             Ok(FilterConfig::mahony_default())
         );
+        assert_eq!(FilterConfig::parse("VQF"), Ok(FilterConfig::vqf_default()));
+        assert_eq!(
+            FilterConfig::parse("vqf:2:tau_mag=20"),
+            Ok(FilterConfig::Vqf {
+                tau_acc: 2.0,
+                tau_mag: 20.0
+            })
+        );
     }
 
     #[test]
@@ -436,6 +476,8 @@ mod tests {
             "mahony:zeta=1",
             "madgwick:nan",
             "madgwick:inf",
+            "vqf:tau=1",
+            "vqf:1:2:3",
         ] {
             assert!(
                 matches!(
@@ -452,6 +494,7 @@ mod tests {
         for cfg in [
             FilterConfig::madgwick_default(),
             FilterConfig::mahony_default(),
+            FilterConfig::vqf_default(),
         ] {
             let f = cfg.build();
             assert!(!f.is_initialised());
@@ -461,8 +504,19 @@ mod tests {
 
     #[test]
     fn config_serde_round_trip() {
-        let cfg = FilterConfig::Mahony { kp: 0.5, ki: 0.01 };
-        let text = serde_json::to_string(&cfg).unwrap();
-        assert_eq!(serde_json::from_str::<FilterConfig>(&text).unwrap(), cfg);
+        for cfg in [
+            FilterConfig::Mahony { kp: 0.5, ki: 0.01 },
+            FilterConfig::Vqf {
+                tau_acc: 2.0,
+                tau_mag: 12.0,
+            },
+        ] {
+            let text = serde_json::to_string(&cfg).unwrap();
+            assert_eq!(serde_json::from_str::<FilterConfig>(&text).unwrap(), cfg);
+        }
+        assert_eq!(
+            serde_json::to_string(&FilterConfig::vqf_default()).unwrap(),
+            r#"{"filter":"vqf","tau_acc":3.0,"tau_mag":9.0}"#
+        );
     }
 }
