@@ -1,8 +1,8 @@
 //! Orientation filters, Tait-Bryan angles and the BROAD metric, end to end.
 //!
 //! The BROAD figures asserted here were computed once, independently, by
-//! `tests/data/broad/make_excerpts.py` (numpy metric, Python `ahrs` 0.4.0 filters) on the
-//! committed excerpts; see `tests/data/broad/README.md`.
+//! `tests/data/broad/make_excerpts.py` (numpy metric, Python `ahrs` 0.4.0 and `vqf` 2.1.2
+//! filters) on the committed excerpts; see `tests/data/broad/README.md`.
 
 use approx::assert_relative_eq;
 use bioglove_core::accuracy::{
@@ -10,7 +10,7 @@ use bioglove_core::accuracy::{
     remove_heading_offset,
 };
 use bioglove_core::euler::{TaitBryan, from_tait_bryan_zyx, tait_bryan_zyx};
-use bioglove_core::fusion::{FilterConfig, ImuTracker, MagObservation, OrientationFilter};
+use bioglove_core::fusion::{FilterConfig, ImuTracker, MagObservation, OrientationFilter, Vqf};
 use bioglove_core::profile::{DeviceProfile, MagAxisMapping};
 use bioglove_core::sample::{ImuId, ImuSample};
 use nalgebra::{Quaternion, Unit, UnitQuaternion, Vector3};
@@ -42,10 +42,11 @@ fn angle_deg(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {
     a.angle_to(b).to_degrees()
 }
 
-fn configs() -> [FilterConfig; 2] {
+fn configs() -> [FilterConfig; 3] {
     [
         FilterConfig::madgwick_default(),
         FilterConfig::mahony_default(),
+        FilterConfig::vqf_default(),
     ]
 }
 
@@ -568,6 +569,220 @@ fn mahony_on_broad_22hz_excerpt_matches_python_ahrs() {
     );
 }
 
+#[test]
+fn vqf_on_broad_22hz_excerpt_matches_python_vqf() {
+    // Python vqf 2.1.2, VQF(Ts).updateBatch(gyr, acc, mag) on the same blocks, quat9D (its own
+    // start on row 0): 1.308703 / 1.151168 / 0.622516.
+    let (err, n) = run_22hz_excerpt(FilterConfig::vqf_default());
+    assert_eq!(n, 1520);
+    // Same equations in f64: only rounding differs, so the tolerance is tight (a coefficient
+    // computed for 45 ms instead of 45.5 ms is off by 0.003°).
+    assert_close(
+        err,
+        [1.308703, 1.151168, 0.622516],
+        1e-3,
+        "VQF 9D, 22 Hz excerpt",
+    );
+}
+
+// ---- VQF's own features -------------------------------------------------------------------
+
+/// A body rate that keeps changing axis and size, °/s, at time `t` s.
+fn wobble_dps(t: f64) -> Vector3<f64> {
+    Vector3::new(
+        70.0 * (0.9 * t).sin(),
+        50.0 * (0.6 * t + 1.0).sin(),
+        90.0 * (0.4 * t + 2.0).cos(),
+    )
+}
+
+/// The attitude after `steps` steps of `dt` of [`wobble_dps`] from `start`, and the rate of each
+/// step (what a gyro reads for it).
+fn wobble(start: UnitQuaternion<f64>, dts: &[f64]) -> Vec<(UnitQuaternion<f64>, Vector3<f64>)> {
+    let mut q = start;
+    let mut t = 0.0;
+    dts.iter()
+        .map(|&dt| {
+            let w = wobble_dps(t + dt / 2.0);
+            q *= UnitQuaternion::from_scaled_axis(w.map(f64::to_radians) * dt);
+            t += dt;
+            (q, w)
+        })
+        .collect()
+}
+
+#[test]
+fn vqf_tracks_a_moving_attitude_with_a_biased_gyro() {
+    // 120 s of motion in all axes at 22 Hz, noise-free accel and mag, a gyro bias of ~0.5 °/s: the
+    // bias would turn the estimate by a minute's worth of degrees; the corrections keep it on the
+    // truth, and motion bias estimation learns the bias without any rest.
+    let bias = Vector3::new(0.4, -0.3, 0.25);
+    let start = tb(20.0, -10.0, 70.0);
+    let steps = wobble(start, &vec![DT_22HZ; (120.0 / DT_22HZ) as usize]);
+    let mut f = Vqf::default();
+    let (a, m) = still_readings(&start);
+    f.update(a, bias, Some(m), DT_22HZ);
+    let mut worst_late: f64 = 0.0;
+    for (k, (truth, w)) in steps.iter().enumerate() {
+        let (a, m) = still_readings(truth);
+        let q = f.update(a, w + bias, Some(m), DT_22HZ);
+        if k as f64 * DT_22HZ > 30.0 {
+            worst_late = worst_late.max(angle_deg(&q, truth));
+        }
+    }
+    assert!(!f.rest_detected());
+    assert!(worst_late < 1.0, "worst error after 30 s: {worst_late}°");
+    let learnt = f.gyro_bias_dps();
+    assert!((learnt - bias).norm() < 0.15, "bias {learnt:?} vs {bias:?}");
+}
+
+#[test]
+fn vqf_estimates_a_gyro_bias_at_rest_and_stops_the_heading_drift() {
+    // A sensor lying still without a magnetometer whose gyro reads a constant bias. Nothing can
+    // correct the heading but knowing the bias: Madgwick turns with it, VQF detects the rest,
+    // learns the bias and stops turning.
+    let bias = Vector3::new(0.4, -0.3, 0.6);
+    let truth = tb(15.0, 25.0, 0.0);
+    let (a, _) = still_readings(&truth);
+    let mut vqf = Vqf::default();
+    let mut madgwick = FilterConfig::madgwick_default().build();
+    let yaw = |q: &UnitQuaternion<f64>| tait_bryan_zyx(q).yaw_deg;
+    let (mut vqf_at_30, mut madgwick_at_30) = (0.0, 0.0);
+    for k in 0..(90.0 / DT_22HZ) as usize {
+        let q = vqf.update(a, bias, None, DT_22HZ);
+        let p = madgwick.update(a, bias, None, DT_22HZ);
+        if k == (30.0 / DT_22HZ) as usize {
+            (vqf_at_30, madgwick_at_30) = (yaw(&q), yaw(&p));
+        }
+    }
+    assert!(vqf.rest_detected());
+    let learnt = vqf.gyro_bias_dps();
+    assert!((learnt - bias).norm() < 0.01, "bias {learnt:?} vs {bias:?}");
+    let vqf_drift = (yaw(&vqf.orientation()) - vqf_at_30).abs();
+    let madgwick_drift = (yaw(&madgwick.orientation()) - madgwick_at_30).abs();
+    // The bias's vertical part, 0.28 °/s here, turns the heading by 17° a minute.
+    assert!(madgwick_drift > 10.0, "Madgwick drifted {madgwick_drift}°");
+    assert!(vqf_drift < 0.2, "VQF drifted {vqf_drift}° in the last 60 s");
+    let up = vqf.orientation().inverse() * Vector3::z();
+    assert!(up.angle(&a).to_degrees() < 0.1);
+}
+
+#[test]
+fn vqf_rejects_a_magnetic_disturbance_better_than_madgwick() {
+    // 20 s of motion in the Earth's field (VQF accepts a field as its reference once it has
+    // stayed the same for 5 s of motion), still for 5 s, then a magnet nearby for 15 s: the field
+    // gains 400 mG toward west (30% stronger, dip 60° → 46°, horizontal direction turned by 59°),
+    // then the magnet is gone again.
+    let start = tb(10.0, -20.0, 40.0);
+    let moving = wobble(start, &vec![DT_22HZ; (20.0 / DT_22HZ) as usize]);
+    let still = *moving.last().map(|(q, _)| q).unwrap();
+    let magnet = Vector3::new(0.0, 400.0, 0.0);
+    let mut vqf = Vqf::default();
+    let mut madgwick = FilterConfig::madgwick_default().build();
+    let (a, m) = still_readings(&start);
+    vqf.update(a, Vector3::zeros(), Some(m), DT_22HZ);
+    madgwick.update(a, Vector3::zeros(), Some(m), DT_22HZ);
+    for (truth, w) in &moving {
+        let (a, m) = still_readings(truth);
+        vqf.update(a, *w, Some(m), DT_22HZ);
+        madgwick.update(a, *w, Some(m), DT_22HZ);
+    }
+    assert!(angle_deg(&vqf.orientation(), &still) < 0.5);
+    let (a, m) = still_readings(&still);
+    let disturbed = m + still.inverse() * magnet;
+    let (mut worst_vqf, mut worst_madgwick): (f64, f64) = (0.0, 0.0);
+    for k in 0..(30.0 / DT_22HZ) as usize {
+        let t = k as f64 * DT_22HZ;
+        let field = if (5.0..20.0).contains(&t) {
+            disturbed
+        } else {
+            m
+        };
+        let q = vqf.update(a, Vector3::zeros(), Some(field), DT_22HZ);
+        let p = madgwick.update(a, Vector3::zeros(), Some(field), DT_22HZ);
+        worst_vqf = worst_vqf.max(angle_deg(&q, &still));
+        worst_madgwick = worst_madgwick.max(angle_deg(&p, &still));
+        if (6.0..20.0).contains(&t) {
+            assert!(vqf.mag_disturbance_detected(), "not detected at {t} s");
+        }
+    }
+    assert!(!vqf.mag_disturbance_detected(), "still disturbed after");
+    assert!(
+        worst_madgwick > 20.0,
+        "Madgwick followed the magnet by only {worst_madgwick}°"
+    );
+    assert!(worst_vqf < 0.5, "VQF followed the magnet by {worst_vqf}°");
+    assert!(angle_deg(&vqf.orientation(), &still) < 0.2);
+}
+
+#[test]
+fn vqf_coefficients_follow_a_lasting_rate_change_not_jitter_or_dropouts() {
+    // Receive times alternating 30/60 ms with a dropout (180 ms) every 40 frames, 45 s of them,
+    // then a lasting change to 100 Hz, then back to 45 ms, all while moving: the gyro step always
+    // uses the real dt, the coefficients follow the mean dt (48 ms in the first phase) and only
+    // change when it does.
+    let mut dts: Vec<f64> = (0..1000)
+        .map(|i| match i {
+            i if i % 40 == 39 => 0.18,
+            i if i % 2 == 0 => 0.03,
+            _ => 0.06,
+        })
+        .collect();
+    let jittered = dts.len();
+    dts.extend(std::iter::repeat_n(0.01, 1000));
+    dts.extend(std::iter::repeat_n(0.045, 500));
+    let start = tb(-30.0, 15.0, 160.0);
+    let steps = wobble(start, &dts);
+    let mut f = Vqf::default();
+    let (a, m) = still_readings(&start);
+    f.update(a, Vector3::zeros(), Some(m), 0.045);
+    assert_eq!(f.coefficient_dt_s(), 0.045);
+    let mut worst: f64 = 0.0;
+    let mut changes_in_jitter = 0;
+    for (k, ((truth, w), dt)) in steps.iter().zip(&dts).enumerate() {
+        let (a, m) = still_readings(truth);
+        let before = f.coefficient_dt_s();
+        let q = f.update(a, *w, Some(m), *dt);
+        worst = worst.max(angle_deg(&q, truth));
+        if k < jittered {
+            changes_in_jitter += usize::from(f.coefficient_dt_s() != before);
+            assert!(
+                (0.0425..0.0505).contains(&f.coefficient_dt_s()),
+                "{} s at frame {k}",
+                f.coefficient_dt_s()
+            );
+        }
+        if k == jittered + 500 {
+            assert!((f.coefficient_dt_s() / 0.01 - 1.0).abs() <= 0.05);
+        }
+    }
+    assert!(changes_in_jitter <= 2, "{changes_in_jitter} changes");
+    assert!((f.coefficient_dt_s() / 0.045 - 1.0).abs() <= 0.05);
+    assert!(worst < 1.0, "worst error {worst}°");
+}
+
+#[test]
+fn vqf_starts_right_upside_down() {
+    // vqf-rs's fallback for a correction of exactly 180° turns about the wrong axis; the wrapper
+    // applies the reference's instead.
+    for truth in [
+        tb(180.0, 0.0, 0.0),
+        tb(180.0, 0.0, 75.0),
+        tb(0.0, 180.0, -20.0),
+    ] {
+        let (a, m) = still_readings(&truth);
+        for mag in [Some(m), None] {
+            let mut f = Vqf::default();
+            let q = f.update(a, Vector3::zeros(), mag, DT_22HZ);
+            let up = q.inverse() * Vector3::z();
+            assert!(up.angle(&a).to_degrees() < 1e-6, "{truth:?} {mag:?}: {q:?}");
+            if mag.is_some() {
+                assert!(angle_deg(&q, &truth) < 1e-6);
+            }
+        }
+    }
+}
+
 /// Turns a field reading (any axes) about an axis of the same axes.
 fn turned(axis: Vector3<f64>, angle_deg: f64, v: Vector3<f64>) -> Vector3<f64> {
     UnitQuaternion::from_axis_angle(&Unit::new_normalize(axis), angle_deg.to_radians()) * v
@@ -730,10 +945,7 @@ fn absurd_but_finite_readings_never_leave_a_nan_orientation() {
     // must not turn the filter state into NaN for the rest of the evaluation.
     let truth = tb(10.0, -20.0, 30.0);
     let (accel, mag) = still_readings(&truth);
-    for config in [
-        FilterConfig::madgwick_default(),
-        FilterConfig::mahony_default(),
-    ] {
+    for config in configs() {
         for (gyro, acc, field) in [
             (Vector3::new(1e300, -1e300, 1e300), accel, mag),
             (Vector3::new(1e200, 0.0, 0.0), accel, mag),

@@ -5,8 +5,9 @@ Run once, by hand (the tests do not need Python):
     python3 make_excerpts.py BROAD_DIR
 
 BROAD_DIR holds the BROAD developer files (`<trial>.csv.gz`, `reference_outputs/`). Needs numpy and
-the PyPI package `ahrs` (0.4.0 was used). The reference numbers come from this script's own numpy
-metric and from the `ahrs` package's filters: nothing here shares code with the Rust side.
+the PyPI packages `ahrs` (0.4.0 was used) and `vqf` (2.1.2). The reference numbers come from this
+script's own numpy metric and from those packages' filters: nothing here shares code with the Rust
+side.
 """
 import csv
 import gzip
@@ -15,6 +16,7 @@ import sys
 
 import numpy as np
 from ahrs.filters import Madgwick, Mahony
+from vqf import VQF
 
 TRIAL = "02_undisturbed_slow_rotation_B"
 METRIC_STEP = 20        # keep every 20th row of the VQF comparison
@@ -149,6 +151,13 @@ def main(broad):
         est.append(q)
     err = metric(np.array(est), np.nan_to_num(ref, nan=1.0))
     print("  mahony kp=1 ki=0.3 total/heading/incl %.6f %.6f %.6f" % tuple(rmse(err, scored)))
+
+    # VQF 9D with default parameters, as behind BROAD's VQF figures: its own initialisation, every
+    # block (row 0 included) an update, output already ENU.
+    out = VQF(ts).updateBatch(np.ascontiguousarray(gyr), np.ascontiguousarray(acc),
+                              np.ascontiguousarray(mag))
+    err = metric(out["quat9D"], np.nan_to_num(ref, nan=1.0))
+    print("  vqf 9D default total/heading/incl %.6f %.6f %.6f" % tuple(rmse(err, scored)))
 
 
 if __name__ == "__main__":
