@@ -38,6 +38,9 @@ pub struct ServeArgs {
     /// Hours for which a one-time password from an administrator's reset can sign in.
     #[arg(long, env = "BIOGLOVE_ONE_TIME_PASSWORD_HOURS", default_value_t = 72, value_parser = clap::value_parser!(i64).range(1..=720))]
     pub one_time_password_hours: i64,
+    /// Hours for which a bearer token of the REST API (POST /api/v1/sessions) works.
+    #[arg(long, env = "BIOGLOVE_API_TOKEN_HOURS", default_value_t = 12, value_parser = clap::value_parser!(i64).range(1..=720))]
+    pub api_token_hours: i64,
     /// Seed a demo institution, an administrator and two clinicians with random passwords (printed
     /// once) and a few hundred evaluations.
     #[arg(long)]
@@ -128,6 +131,7 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         settings.trust_proxy = args.trust_proxy;
         settings.session_idle_hours = args.session_idle_hours;
         settings.one_time_password_hours = args.one_time_password_hours;
+        settings.api_token_hours = args.api_token_hours;
         let db = Db::connect(&settings.database_url).await?;
         if args.demo {
             crate::demo::seed(&db).await?;

@@ -321,12 +321,19 @@ pub struct RawLogInfo {
     pub sha256: String,
 }
 
-/// The raw log of an evaluation the caller may see (check with [`get`] first).
-pub async fn raw_log(db: &Db, evaluation_id: i64) -> Result<Option<RawLog>, sqlx::Error> {
-    sqlx::query_as("SELECT file_name, content, sha256 FROM raw_logs WHERE evaluation_id = $1")
-        .bind(evaluation_id)
-        .fetch_optional(db.pool())
-        .await
+/// The raw log of an evaluation the caller may see (check with [`get`] first), uncompressed.
+pub async fn raw_log(db: &Db, evaluation_id: i64) -> anyhow::Result<Option<RawLog>> {
+    let Some(info) = super::raw_logs::info(db, evaluation_id).await? else {
+        return Ok(None);
+    };
+    let content = super::raw_logs::read_all(db, evaluation_id)
+        .await?
+        .unwrap_or_default();
+    Ok(Some(RawLog {
+        file_name: info.file_name,
+        content,
+        sha256: info.sha256,
+    }))
 }
 
 /// Size and checksum of the raw log of an evaluation.
@@ -438,18 +445,7 @@ pub async fn insert(db: &Db, e: &NewEvaluation) -> Result<i64, InsertError> {
         Err(err) => return Err(err.into()),
     };
     if let Some((name, bytes)) = &e.raw_log {
-        sqlx::query(
-            "INSERT INTO raw_logs (evaluation_id, file_name, content, size_bytes, sha256, created_at) \
-             VALUES ($1, $2, $3, $4, $5, $6)",
-        )
-        .bind(id)
-        .bind(name)
-        .bind(bytes.clone())
-        .bind(bytes.len() as i64)
-        .bind(sha256_hex(bytes))
-        .bind(now)
-        .execute(&mut *tx)
-        .await?;
+        super::raw_logs::insert_bytes(&mut tx, id, name, bytes).await?;
     }
     tx.commit().await?;
     Ok(id)

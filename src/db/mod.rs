@@ -9,7 +9,11 @@ pub mod audit;
 pub mod demo;
 pub mod evaluations;
 pub mod institutions;
+pub mod preferences;
+pub mod raw_logs;
 pub mod sessions;
+pub mod tokens;
+pub mod uploads;
 pub mod users;
 
 use anyhow::Context as _;

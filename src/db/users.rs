@@ -232,6 +232,7 @@ pub async fn set_active(db: &Db, id: i64, active: bool) -> Result<bool, sqlx::Er
             .await?;
     if !active {
         super::sessions::delete_for_user(db, id).await?;
+        super::tokens::delete_for_user(db, id).await?;
     }
     Ok(r.rows_affected() > 0)
 }
@@ -254,5 +255,7 @@ pub async fn set_password(
     .bind(now_ms())
     .fetch_optional(db.pool())
     .await?;
+    // The API's tokens end with the old password (the epoch check would refuse them anyway).
+    super::tokens::delete_for_user(db, id).await?;
     Ok(row.map(|r| r.0))
 }

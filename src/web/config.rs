@@ -32,6 +32,8 @@ pub struct Settings {
     pub page_size: i64,
     /// A one-time password from a reset signs in for this many hours; then it needs a new reset.
     pub one_time_password_hours: i64,
+    /// A bearer token of the REST API works for this many hours after sign-in.
+    pub api_token_hours: i64,
 }
 
 impl std::fmt::Debug for Settings {
@@ -64,6 +66,7 @@ impl Settings {
             throttle_window_s: 15 * 60,
             page_size: 25,
             one_time_password_hours: 72,
+            api_token_hours: 12,
         }
     }
 }

@@ -35,6 +35,9 @@ pub fn router(state: AppState) -> Router {
         .with_expiry(Expiry::OnInactivity(
             tower_sessions::cookie::time::Duration::hours(state.settings.session_idle_hours),
         ));
+    // The API takes the browser's session too, but checks the user and CSRF itself and answers
+    // problem documents instead of pages.
+    let api = crate::api::router().layer(sessions.clone());
     // Layers run outside-in from the last one: headers, session, user, htmx errors, CSRF.
     let pages = super::routes::router()
         .layer(axum::middleware::from_fn(middleware::verify_csrf))
@@ -47,6 +50,7 @@ pub fn router(state: AppState) -> Router {
     // Static files need no session: no database work for them.
     Router::new()
         .route("/static/{*path}", axum::routing::get(super::assets::serve))
+        .nest(bioglove_wire::API_PREFIX, api)
         .merge(pages)
         .layer(axum::middleware::from_fn_with_state(
             state.clone(),
@@ -90,12 +94,16 @@ impl Application {
     /// every hour while the server runs.
     pub async fn run_until_stopped(self, graceful: bool) -> std::io::Result<()> {
         let store = DbSessionStore::new(self.db.clone());
+        let db = self.db.clone();
         let cleanup = tokio::spawn(async move {
             let mut tick = tokio::time::interval(std::time::Duration::from_secs(3600));
             loop {
                 tick.tick().await;
                 if let Err(e) = store.delete_expired().await {
                     tracing::warn!(error = %e, "deleting expired sessions failed");
+                }
+                if let Err(e) = crate::db::tokens::delete_expired(&db).await {
+                    tracing::warn!(error = %e, "deleting expired API tokens failed");
                 }
             }
         });

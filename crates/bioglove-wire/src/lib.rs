@@ -73,6 +73,11 @@ pub struct Evaluation {
     pub discarded: bool,
     /// The raw log, when one has been uploaded.
     pub raw_log: Option<RawLogInfo>,
+    /// The maxima this record does not have (`max_…` names), which read 0 in the fields above:
+    /// evaluations that did not come through this API (e.g. imported ones) may lack some. Empty,
+    /// and then left out, for every upload.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub unmeasured: Vec<String>,
 }
 
 /// What the server holds of an evaluation's raw log.

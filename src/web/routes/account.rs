@@ -1,8 +1,8 @@
-//! The signed-in user's own account: change password.
+//! The signed-in user's own account: change password, signed-in devices (API tokens).
 
 use super::see_other;
 use crate::db::audit::{self, Action, Actor};
-use crate::db::{sessions, users};
+use crate::db::{sessions, tokens, users};
 use crate::web::error::{AppError, render};
 use crate::web::forms::{self, Form};
 use crate::web::session::{ClientIp, Ctx, EPOCH, Signed, set_flash};
@@ -10,15 +10,72 @@ use crate::web::state::AppState;
 use crate::web::throttle;
 use askama::Template;
 use axum::Router;
-use axum::extract::State;
+use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::response::Response;
-use axum::routing::get;
+use axum::routing::{get, post};
 use serde::Deserialize;
 
 /// Routes of this area.
 pub fn router() -> Router<AppState> {
-    Router::new().route("/account/password", get(page).post(change))
+    Router::new()
+        .route("/account/password", get(page).post(change))
+        .route(
+            "/account/devices/{id}/revoke",
+            post(revoke_device).get(|| async { see_other("/account/password") }),
+        )
+}
+
+/// A signed-in device: an API token as listed on the account page.
+struct Device {
+    id: i64,
+    agent: String,
+    ip: String,
+    created_iso: String,
+    created: String,
+    last_used_iso: String,
+    last_used: String,
+    expires_iso: String,
+    expires: String,
+}
+
+async fn devices(state: &AppState, user_id: i64) -> Result<Vec<Device>, AppError> {
+    use crate::web::views::{display_utc, iso_utc};
+    Ok(tokens::list_for_user(&state.db, user_id)
+        .await?
+        .into_iter()
+        .map(|t| Device {
+            id: t.id,
+            agent: if t.user_agent.is_empty() {
+                "Unknown client".to_owned()
+            } else {
+                t.user_agent
+            },
+            ip: t.ip,
+            created_iso: iso_utc(t.created_at),
+            created: display_utc(t.created_at),
+            last_used_iso: iso_utc(t.last_used_at),
+            last_used: display_utc(t.last_used_at),
+            expires_iso: iso_utc(t.expires_at),
+            expires: display_utc(t.expires_at),
+        })
+        .collect())
+}
+
+async fn revoke_device(
+    State(state): State<AppState>,
+    ctx: Ctx,
+    Signed(user): Signed,
+    Path(id): Path<String>,
+) -> Result<Response, AppError> {
+    let id = super::path_id(&id)?;
+    let msg = if tokens::revoke(&state.db, user.id, id).await? {
+        "The device is signed out."
+    } else {
+        "That device was signed out already."
+    };
+    set_flash(&ctx.session, "ok", msg).await?;
+    Ok(see_other("/account/password"))
 }
 
 #[derive(Template)]
@@ -27,14 +84,21 @@ struct PasswordPage {
     ctx: Ctx,
     forced: bool,
     error: Option<String>,
+    devices: Vec<Device>,
 }
 
-async fn page(ctx: Ctx, Signed(user): Signed) -> Response {
-    render(&PasswordPage {
+async fn page(
+    State(state): State<AppState>,
+    ctx: Ctx,
+    Signed(user): Signed,
+) -> Result<Response, AppError> {
+    let devices = devices(&state, user.id).await?;
+    Ok(render(&PasswordPage {
         ctx,
         forced: user.must_change_password,
         error: None,
-    })
+        devices,
+    }))
 }
 
 /// Form of the change-password page.
@@ -55,11 +119,13 @@ async fn change(
     ClientIp(ip): ClientIp,
     Form(f): Form<PasswordForm>,
 ) -> Result<Response, AppError> {
+    let listed = devices(&state, user.id).await?;
     let fail = |ctx, msg: String| {
         let mut r = render(&PasswordPage {
             ctx,
             forced: user.must_change_password,
             error: Some(msg),
+            devices: listed,
         });
         *r.status_mut() = StatusCode::UNPROCESSABLE_ENTITY;
         r
