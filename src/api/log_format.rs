@@ -145,11 +145,12 @@ impl LogChecker {
             .iter()
             .rposition(|&b| b == b'\n')
             .map_or(0, |i| i + 1);
-        if self.buf.len() >= BATCH || self.buf.len() - whole_lines > MAX_LINE + 2 {
+        // After the last line end: the start of a line, which must not grow past the cap.
+        let tail = self.buf.len() - whole_lines;
+        if self.buf.len() >= BATCH || tail > MAX_LINE + 2 {
             self.check(whole_lines)?;
         }
-        // What is left is the start of one line: it must not grow past the cap.
-        if self.buf.len() > MAX_LINE + 2 {
+        if tail > MAX_LINE + 2 {
             return Err(self.line_too_long());
         }
         Ok(())
@@ -313,7 +314,7 @@ mod tests {
         let mut long = long_v1(20_000);
         // Line 15 003 (2 header lines): break its frame.
         let at = long.match_indices('\n').nth(15_001).unwrap().0 + 1;
-        long.replace_range(at + 9..at + 10, "x");
+        long.replace_range(at + 14..at + 15, "x");
         let e = check_in_pieces(long.as_bytes(), 65_536).unwrap_err();
         assert!(
             matches!(

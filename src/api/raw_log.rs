@@ -14,7 +14,7 @@ use axum::body::Body;
 use axum::extract::{Path, Request, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use bioglove_wire::{MAX_RAW_LOG_BYTES, Problem, ProblemKind, RawLogInfo};
+use bioglove_wire::{Problem, ProblemKind, RawLogInfo};
 use bytes::Bytes;
 
 fn info(log: &StoredLog) -> RawLogInfo {
@@ -51,7 +51,7 @@ fn receive_error(e: ReceiveError) -> ApiError {
         ReceiveError::TooLarge(max) => ApiError::new(
             ProblemKind::PayloadTooLarge,
             format!(
-                "The raw log is larger than {max} bytes (uncompressed), the most a 6-hour recording needs. Nothing was stored."
+                "The raw log is larger than {max} bytes (uncompressed or as sent), the most a 6-hour recording needs. Nothing was stored."
             ),
         ),
         ReceiveError::Gzip(e) => ApiError::bad_request(format!(
@@ -125,8 +125,9 @@ pub async fn put(
         .get(header::CONTENT_LENGTH)
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.parse::<u64>().ok());
-    if declared.is_some_and(|n| n > MAX_RAW_LOG_BYTES) {
-        return Err(receive_error(ReceiveError::TooLarge(MAX_RAW_LOG_BYTES)));
+    let max_bytes = state.settings.max_raw_log_bytes;
+    if declared.is_some_and(|n| n > max_bytes) {
+        return Err(receive_error(ReceiveError::TooLarge(max_bytes)));
     }
     let file_name = wire
         .upload
@@ -137,7 +138,7 @@ pub async fn put(
         Expect {
             gzip,
             digests,
-            max_bytes: MAX_RAW_LOG_BYTES,
+            max_bytes,
         },
     )
     .await

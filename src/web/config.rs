@@ -34,6 +34,8 @@ pub struct Settings {
     pub one_time_password_hours: i64,
     /// A bearer token of the REST API works for this many hours after sign-in.
     pub api_token_hours: i64,
+    /// Largest raw log the API takes, uncompressed and as sent (bytes).
+    pub max_raw_log_bytes: u64,
 }
 
 impl std::fmt::Debug for Settings {
@@ -67,6 +69,7 @@ impl Settings {
             page_size: 25,
             one_time_password_hours: 72,
             api_token_hours: 12,
+            max_raw_log_bytes: bioglove_wire::MAX_RAW_LOG_BYTES,
         }
     }
 }

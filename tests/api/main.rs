@@ -1,0 +1,14 @@
+//! REST API tests: real HTTP against the server on a random port, on SQLite and on PostgreSQL
+//! (`BIOGLOVE_TEST_PG_URL`), plus a fault test that kills the real binary mid-upload.
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod client;
+mod evaluations;
+mod fault;
+mod openapi;
+mod preferences;
+mod raw_logs;
+mod sessions;
+mod visibility;

@@ -1,0 +1,367 @@
+//! Raw-log uploads: both formats, gzip and digests, idempotency, refusals that change nothing,
+//! downloads as stored.
+
+use crate::client::*;
+use crate::common::*;
+use crate::on_both_engines;
+
+/// Uploads an evaluation for `api`; returns its uuid.
+async fn new_evaluation(api: &Api, patient: &str) -> String {
+    let up = upload(patient);
+    let r = api.json("POST", "/api/v1/evaluations", &up).await;
+    assert_eq!(r.status, 201);
+    up["uuid"].as_str().unwrap().to_owned()
+}
+
+async fn stored_logs(app: &TestApp) -> (i64, i64) {
+    (
+        count(app, "SELECT COUNT(*) FROM raw_logs").await,
+        count(app, "SELECT COUNT(*) FROM raw_log_chunks").await,
+    )
+}
+
+async fn logs_round_trip_in_both_formats(app: &TestApp) {
+    let _f = Fixture::seed(&app.db).await;
+    let api = signed_in(&app.base, "a1").await;
+    // A project log of about 3 MB, sent gzip with its digest: several chunks of 1 MiB stored.
+    let uuid = new_evaluation(&api, "P-LOG").await;
+    let log = raw_log(24_000, 1);
+    assert!(log.len() > 2_500_000, "{}", log.len());
+    let gz = gzip(&log);
+    let digest = content_digest(&gz);
+    let r = api
+        .put_log(
+            &uuid,
+            gz.clone(),
+            &[("content-encoding", "gzip"), ("content-digest", &digest)],
+        )
+        .await;
+    assert_eq!(r.status, 201, "{}", String::from_utf8_lossy(&r.bytes));
+    let info = r.json();
+    assert_eq!(info["bytes"], log.len());
+    assert_eq!(info["sha256"], sha256_hex(&log));
+    assert_eq!(info["file_name"], "P-LOG 16122026 092030");
+    let eval = api.get(&format!("/api/v1/evaluations/{uuid}")).await.json();
+    assert_eq!(eval["raw_log"], info);
+    // As stored: the gzip stream as sent, in order, in chunks.
+    let chunks = count(app, "SELECT COUNT(*) FROM raw_log_chunks").await;
+    assert!(chunks >= 2, "{chunks} chunks");
+    let plain = api
+        .get(&format!("/api/v1/evaluations/{uuid}/raw-log"))
+        .await;
+    assert_eq!(plain.status, 200);
+    assert_eq!(plain.header("content-encoding"), None);
+    assert_eq!(plain.bytes.as_ref(), &log[..], "identical bytes back");
+    assert_eq!(
+        plain.header("content-digest"),
+        Some(content_digest(&log).as_str())
+    );
+    let zipped = api
+        .send(
+            "GET",
+            &format!("/api/v1/evaluations/{uuid}/raw-log"),
+            &[("accept-encoding", "gzip")],
+            vec![],
+        )
+        .await;
+    assert_eq!(zipped.header("content-encoding"), Some("gzip"));
+    assert_eq!(zipped.bytes.as_ref(), &gz[..], "the stream as sent");
+    assert_eq!(zipped.header("content-digest"), Some(digest.as_str()));
+    assert_eq!(gunzip(&zipped.bytes), log);
+
+    // Sending it again, in either coding, is idempotent.
+    assert_eq!(
+        api.put_log(&uuid, gz.clone(), &[("content-encoding", "gzip")])
+            .await
+            .status,
+        200
+    );
+    assert_eq!(api.put_log(&uuid, log.clone(), &[]).await.status, 200);
+    assert_eq!(stored_logs(app).await, (1, chunks));
+    // A different log for the same evaluation: 409, the first one is kept.
+    api.put_log(&uuid, raw_log(100, 2), &[])
+        .await
+        .problem(409, "conflict");
+    assert_eq!(
+        api.get(&format!("/api/v1/evaluations/{uuid}/raw-log"))
+            .await
+            .bytes
+            .as_ref(),
+        &log[..]
+    );
+
+    // The thesis app's lines, sent as is: stored compressed, returned identical.
+    let uuid2 = new_evaluation(&api, "P-THESIS").await;
+    let thesis = thesis_log(500);
+    let r = api
+        .put_log(
+            &uuid2,
+            thesis.clone(),
+            &[("content-digest", &content_digest(&thesis))],
+        )
+        .await;
+    assert_eq!(r.status, 201, "{}", String::from_utf8_lossy(&r.bytes));
+    assert_eq!(
+        api.get(&format!("/api/v1/evaluations/{uuid2}/raw-log"))
+            .await
+            .bytes
+            .as_ref(),
+        &thesis[..]
+    );
+    let (stored,): (i64,) = sqlx::query_as(
+        "SELECT r.stored_bytes FROM raw_logs r JOIN evaluations e ON e.id = r.evaluation_id WHERE e.client_uuid = $1",
+    )
+    .bind(&uuid2)
+    .fetch_one(app.db.pool())
+    .await
+    .unwrap();
+    assert!(
+        (stored as usize) < thesis.len() / 4,
+        "compressed: {stored} of {}",
+        thesis.len()
+    );
+
+    // The page's download serves API logs too.
+    let mut web = TestClient::new(&app.base);
+    web.sign_in("a2", PW).await;
+    let page = web.get("/evaluations?patient=P-THESIS").await;
+    let id: String = page
+        .body
+        .split("<tr id=\"evaluation-")
+        .nth(1)
+        .unwrap()
+        .chars()
+        .take_while(|c| c.is_ascii_digit())
+        .collect();
+    let d = web.get(&format!("/evaluations/{id}/raw-log")).await;
+    assert_eq!(d.status, 200);
+    assert_eq!(d.bytes.as_ref(), &thesis[..]);
+}
+on_both_engines!(
+    logs_round_trip_in_both_formats_both,
+    logs_round_trip_in_both_formats
+);
+
+async fn bad_uploads_change_nothing(app: &TestApp) {
+    let _f = Fixture::seed(&app.db).await;
+    let api = signed_in(&app.base, "a1").await;
+    let uuid = new_evaluation(&api, "P-BAD").await;
+    let log = raw_log(2_000, 3);
+    let gz = gzip(&log);
+    let before = stored_logs(app).await;
+    let bad_digest = content_digest(b"something else");
+    let mut corrupt = gz.clone();
+    let mid = corrupt.len() / 2;
+    corrupt[mid] ^= 0x55;
+    let mut wrong_line = log.clone();
+    let at = wrong_line.len() - 30;
+    wrong_line[at] = b'x';
+    let cases: Vec<(&str, Vec<u8>, Vec<(&str, &str)>, u16, &str)> = vec![
+        (
+            "truncated gzip",
+            gz[..gz.len() / 2].to_vec(),
+            vec![("content-encoding", "gzip")],
+            400,
+            "bad-request",
+        ),
+        (
+            "gzip without its trailer",
+            gz[..gz.len() - 8].to_vec(),
+            vec![("content-encoding", "gzip")],
+            400,
+            "bad-request",
+        ),
+        (
+            "corrupt gzip",
+            corrupt,
+            vec![("content-encoding", "gzip")],
+            400,
+            "bad-request",
+        ),
+        (
+            "not gzip at all",
+            log.clone(),
+            vec![("content-encoding", "gzip")],
+            400,
+            "bad-request",
+        ),
+        (
+            "digest mismatch",
+            log.clone(),
+            vec![("content-digest", &bad_digest)],
+            400,
+            "digest-mismatch",
+        ),
+        (
+            "malformed digest",
+            log.clone(),
+            vec![("content-digest", "sha-256=abc")],
+            400,
+            "bad-request",
+        ),
+        (
+            "unsupported coding",
+            log.clone(),
+            vec![("content-encoding", "br")],
+            415,
+            "unsupported-media-type",
+        ),
+        (
+            "JSON",
+            b"{\"frames\":[]}\n".to_vec(),
+            vec![],
+            415,
+            "unsupported-media-type",
+        ),
+        (
+            "a damaged line",
+            wrong_line,
+            vec![],
+            415,
+            "unsupported-media-type",
+        ),
+        (
+            "cut mid-line",
+            log[..log.len() - 10].to_vec(),
+            vec![],
+            415,
+            "unsupported-media-type",
+        ),
+        ("empty", Vec::new(), vec![], 415, "unsupported-media-type"),
+        (
+            "too large",
+            raw_log(20_000, 4),
+            vec![],
+            413,
+            "payload-too-large",
+        ),
+        (
+            "too large once decompressed",
+            gzip(&raw_log(20_000, 4)),
+            vec![("content-encoding", "gzip")],
+            413,
+            "payload-too-large",
+        ),
+    ];
+    for (what, body, headers, status, slug) in cases {
+        let r = api.put_log(&uuid, body, &headers).await;
+        assert_eq!(
+            r.status,
+            status,
+            "{what}: {}",
+            String::from_utf8_lossy(&r.bytes)
+        );
+        r.problem(status, slug);
+        assert_eq!(stored_logs(app).await, before, "{what}: nothing stored");
+    }
+    // The evaluation is untouched and takes the right log afterwards.
+    let r = api
+        .put_log(
+            &uuid,
+            gz.clone(),
+            &[
+                ("content-encoding", "gzip"),
+                ("content-digest", &content_digest(&gz)),
+            ],
+        )
+        .await;
+    assert_eq!(r.status, 201);
+    // A refused upload after that changes nothing either.
+    api.put_log(&uuid, gz[..100].to_vec(), &[("content-encoding", "gzip")])
+        .await
+        .problem(400, "bad-request");
+    assert_eq!(
+        api.get(&format!("/api/v1/evaluations/{uuid}/raw-log"))
+            .await
+            .bytes
+            .as_ref(),
+        &log[..]
+    );
+
+    // Only the uploader sends the log; other institutions do not see the evaluation.
+    let a2 = signed_in(&app.base, "a2").await;
+    a2.put_log(&uuid, log.clone(), &[])
+        .await
+        .problem(403, "forbidden");
+    let b1 = signed_in(&app.base, "b1").await;
+    b1.put_log(&uuid, log.clone(), &[])
+        .await
+        .problem(404, "not-found");
+    api.put_log(&uuid::Uuid::new_v4().to_string(), log, &[])
+        .await
+        .problem(404, "not-found");
+}
+async fn bad_uploads_change_nothing_small_limit(app: &TestApp) {
+    bad_uploads_change_nothing(app).await
+}
+mod bad_uploads_change_nothing_both {
+    use super::*;
+    // A limit of 1 MB keeps the oversized uploads small.
+    fn limit(s: &mut bioglove::web::Settings) {
+        s.max_raw_log_bytes = 1_000_000;
+    }
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn sqlite() {
+        let app = TestApp::spawn_with(Engine::Sqlite, limit).await.unwrap();
+        bad_uploads_change_nothing_small_limit(&app).await;
+        app.finish().await;
+    }
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn postgres() {
+        let Some(app) = TestApp::spawn_with(Engine::Postgres, limit).await else {
+            return;
+        };
+        bad_uploads_change_nothing_small_limit(&app).await;
+        app.finish().await;
+    }
+}
+
+async fn concurrent_log_uploads_store_one(app: &TestApp) {
+    let _f = Fixture::seed(&app.db).await;
+    let api = signed_in(&app.base, "a1").await;
+    let uuid = new_evaluation(&api, "P-RACE").await;
+    let log = raw_log(3_000, 5);
+    let gz = gzip(&log);
+    let tasks: Vec<_> = (0..10)
+        .map(|i| {
+            let api = api.clone();
+            let (uuid, body) = (
+                uuid.clone(),
+                if i % 2 == 0 { gz.clone() } else { log.clone() },
+            );
+            tokio::spawn(async move {
+                let coding: &[(&str, &str)] = if i % 2 == 0 {
+                    &[("content-encoding", "gzip")]
+                } else {
+                    &[]
+                };
+                api.put_log(&uuid, body, coding).await.status
+            })
+        })
+        .collect();
+    let mut statuses = Vec::new();
+    for t in tasks {
+        statuses.push(t.await.unwrap());
+    }
+    assert_eq!(
+        statuses.iter().filter(|&&s| s == 201).count(),
+        1,
+        "{statuses:?}"
+    );
+    assert!(
+        statuses.iter().all(|&s| s == 201 || s == 200),
+        "{statuses:?}"
+    );
+    assert_eq!(count(app, "SELECT COUNT(*) FROM raw_logs r JOIN evaluations e ON e.id = r.evaluation_id WHERE e.patient_id = 'P-RACE'").await, 1);
+    assert_eq!(
+        api.get(&format!("/api/v1/evaluations/{uuid}/raw-log"))
+            .await
+            .bytes
+            .as_ref(),
+        &log[..]
+    );
+}
+on_both_engines!(
+    concurrent_log_uploads_store_one_both,
+    concurrent_log_uploads_store_one
+);
