@@ -63,9 +63,20 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequest<S> for JsonBody<T> {
                     format!("The JSON body is larger than {MAX_JSON_BYTES} bytes."),
                 )
             })?;
-        serde_json::from_slice(&bytes)
-            .map(JsonBody)
-            .map_err(|e| ApiError::bad_request(format!("The JSON body is not valid: {e}.")))
+        // The path names the field of a wrong type, which serde's message alone does not.
+        let mut de = serde_json::Deserializer::from_slice(&bytes);
+        let value = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            if path.is_empty() || path == "." {
+                ApiError::bad_request(format!("The JSON body is not valid: {inner}."))
+            } else {
+                ApiError::bad_request(format!("The JSON body is not valid: {path}: {inner}."))
+            }
+        })?;
+        de.end()
+            .map_err(|e| ApiError::bad_request(format!("The JSON body is not valid: {e}.")))?;
+        Ok(JsonBody(value))
     }
 }
 
@@ -136,7 +147,8 @@ pub fn routes() -> ApiRoutes {
 /// The detail of the API's own 404 (no such endpoint), as opposed to a missing resource.
 pub const NO_SUCH_ENDPOINT: &str = "No such API endpoint: see /api/v1/openapi.json.";
 
-async fn no_such_endpoint() -> ApiError {
+/// The answer for a path under the prefix that the API does not serve.
+pub async fn no_such_endpoint() -> ApiError {
     ApiError::not_found(NO_SUCH_ENDPOINT)
 }
 
@@ -175,6 +187,7 @@ async fn method_not_allowed_as_problem(req: Request, next: Next) -> Response {
 pub fn router() -> Router<AppState> {
     routes()
         .router
+        .route("/", axum::routing::any(no_such_endpoint))
         .fallback(no_such_endpoint)
         .layer(axum::middleware::from_fn(method_not_allowed_as_problem))
 }

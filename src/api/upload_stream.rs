@@ -226,15 +226,28 @@ fn pump(
     gzip: bool,
 ) -> Result<(), ReceiveError> {
     let mut buf = vec![0u8; READ_BYTES];
+    // A damaged gzip stream can decode to garbage before its checksum says so: a format error
+    // in gzip content waits for the end of the stream, so that damage is called damage.
+    let mut bad_format = None;
     loop {
         let n = match src.read(&mut buf) {
-            Ok(0) => return Ok(()),
+            Ok(0) => return bad_format.map_or(Ok(()), Err),
             Ok(n) => n,
             Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
             Err(e) if gzip => return Err(ReceiveError::Gzip(e.to_string())),
             Err(e) => return Err(ReceiveError::Interrupted(e.to_string())),
         };
-        log.take(&buf[..n])?;
+        if bad_format.is_some() {
+            log.size += n as u64;
+            if log.size > log.max {
+                return Err(ReceiveError::TooLarge(log.max));
+            }
+            continue;
+        }
+        match log.take(&buf[..n]) {
+            Err(e @ ReceiveError::Format(_)) if gzip => bad_format = Some(e),
+            r => r?,
+        }
         also(&buf[..n]).map_err(internal)?;
     }
 }

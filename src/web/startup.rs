@@ -51,6 +51,10 @@ pub fn router(state: AppState) -> Router {
     Router::new()
         .route("/static/{*path}", axum::routing::get(super::assets::serve))
         .nest(bioglove_wire::API_PREFIX, api)
+        .route(
+            &format!("{}/", bioglove_wire::API_PREFIX),
+            axum::routing::any(crate::api::no_such_endpoint),
+        )
         .merge(pages)
         .layer(axum::middleware::from_fn_with_state(
             state.clone(),

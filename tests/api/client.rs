@@ -106,6 +106,14 @@ impl Api {
         }
     }
 
+    /// True when the server answers `path` with 200 (false when it is not up).
+    pub async fn is_up(&self, path: &str) -> bool {
+        let req = hyper::Request::get(format!("{}{path}", self.base))
+            .body(Full::new(Bytes::new()))
+            .unwrap();
+        matches!(self.http.request(req).await, Ok(r) if r.status() == 200)
+    }
+
     pub async fn get(&self, path: &str) -> ApiResp {
         self.send("GET", path, &[], Vec::new()).await
     }

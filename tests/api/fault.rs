@@ -36,9 +36,9 @@ impl Server {
         let base = format!("http://127.0.0.1:{port}");
         let api = Api::new(&base);
         for _ in 0..300 {
-            if tokio::time::timeout(Duration::from_millis(500), api.get("/health"))
+            if tokio::time::timeout(Duration::from_millis(500), api.is_up("/health"))
                 .await
-                .is_ok_and(|r| r.status == 200)
+                .unwrap_or(false)
             {
                 return Server { child, base };
             }

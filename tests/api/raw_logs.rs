@@ -25,8 +25,9 @@ async fn logs_round_trip_in_both_formats(app: &TestApp) {
     let api = signed_in(&app.base, "a1").await;
     // A project log of about 3 MB, sent gzip with its digest: several chunks of 1 MiB stored.
     let uuid = new_evaluation(&api, "P-LOG").await;
-    let log = raw_log(24_000, 1);
-    assert!(log.len() > 2_500_000, "{}", log.len());
+    let (fixture_logs, fixture_chunks) = stored_logs(app).await;
+    let log = raw_log(40_000, 1);
+    assert!(log.len() > 3_000_000, "{}", log.len());
     let gz = gzip(&log);
     let digest = content_digest(&gz);
     let r = api
@@ -44,7 +45,7 @@ async fn logs_round_trip_in_both_formats(app: &TestApp) {
     let eval = api.get(&format!("/api/v1/evaluations/{uuid}")).await.json();
     assert_eq!(eval["raw_log"], info);
     // As stored: the gzip stream as sent, in order, in chunks.
-    let chunks = count(app, "SELECT COUNT(*) FROM raw_log_chunks").await;
+    let chunks = count(app, "SELECT COUNT(*) FROM raw_log_chunks").await - fixture_chunks;
     assert!(chunks >= 2, "{chunks} chunks");
     let plain = api
         .get(&format!("/api/v1/evaluations/{uuid}/raw-log"))
@@ -77,7 +78,10 @@ async fn logs_round_trip_in_both_formats(app: &TestApp) {
         200
     );
     assert_eq!(api.put_log(&uuid, log.clone(), &[]).await.status, 200);
-    assert_eq!(stored_logs(app).await, (1, chunks));
+    assert_eq!(
+        stored_logs(app).await,
+        (fixture_logs + 1, fixture_chunks + chunks)
+    );
     // A different log for the same evaluation: 409, the first one is kept.
     api.put_log(&uuid, raw_log(100, 2), &[])
         .await

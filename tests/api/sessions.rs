@@ -230,7 +230,7 @@ async fn tokens_expire_and_are_revoked(app: &TestApp) {
         .await,
         0
     );
-    let mut again = Api::new(&app.base);
+    let again = Api::new(&app.base);
     again
         .json(
             "POST",
