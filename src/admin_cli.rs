@@ -254,3 +254,8 @@ pub fn user(cmd: UserCommand) -> anyhow::Result<()> {
 pub fn bench_table(args: BenchTableArgs) -> anyhow::Result<()> {
     runtime()?.block_on(crate::web::bench::run(args))
 }
+
+/// Runs `bench upload` (see `bench::upload`).
+pub fn bench_upload(args: crate::bench::upload::BenchUploadArgs) -> anyhow::Result<()> {
+    runtime()?.block_on(crate::bench::upload::run(args))
+}

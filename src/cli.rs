@@ -44,6 +44,8 @@ enum BenchCommand {
     Sim(crate::tools::bench_sim::BenchSimArgs),
     /// Evaluation table of the web platform: filter and render one page, p50/p99.
     Table(crate::admin_cli::BenchTableArgs),
+    /// REST API: evaluations with raw logs uploaded by concurrent clients, per second and p50/p99.
+    Upload(crate::bench::upload::BenchUploadArgs),
 }
 
 /// Parses the command line and runs the chosen command.
@@ -56,6 +58,9 @@ pub fn run() -> anyhow::Result<()> {
         Command::Bench {
             which: BenchCommand::Table(args),
         } => crate::admin_cli::bench_table(args),
+        Command::Bench {
+            which: BenchCommand::Upload(args),
+        } => crate::admin_cli::bench_upload(args),
         Command::Bench {
             which: BenchCommand::Broad(args),
         } => crate::tools::bench_broad::run(&args),

@@ -1,0 +1,3 @@
+//! Benchmarks of the server as a whole (figures, never timed assertions in tests).
+
+pub mod upload;
