@@ -614,7 +614,8 @@ async fn raw_log(
 ) -> Result<Response, AppError> {
     let id = path_id(&id)?;
     let (_, e) = visible(&state, &me, id).await?;
-    let log = evals::raw_log(&state.db, id)
+    // Streamed from the store chunk by chunk: a 6-hour log is never whole in memory.
+    let log = crate::db::raw_logs::info(&state.db, id)
         .await?
         .ok_or(AppError::NotFound)?;
     let actor = Actor {
@@ -630,18 +631,15 @@ async fn raw_log(
         &format!(
             "patient {}, {} bytes, sha256 {}",
             e.patient_id,
-            log.content.len(),
+            log.size_bytes,
             log.sha256
         ),
     )
     .await?;
     let disposition = content_disposition(&log.file_name);
-    let mut resp = log.content.into_response();
+    let mut resp =
+        crate::api::raw_log::log_response(state.db.clone(), &log, &axum::http::HeaderMap::new());
     let h = resp.headers_mut();
-    h.insert(
-        header::CONTENT_TYPE,
-        HeaderValue::from_static("text/plain; charset=utf-8"),
-    );
     if let Ok(v) = HeaderValue::from_str(&disposition) {
         h.insert(header::CONTENT_DISPOSITION, v);
     }
