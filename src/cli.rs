@@ -1,7 +1,7 @@
 //! Command line: `bioglove <command>`, and the arguments of the web platform's commands.
 use anyhow::Context as _;
 use bioglove::config::{
-    DEFAULT_BIND, DEFAULT_DATABASE_URL, DEFAULT_ONE_TIME_PASSWORD_HOURS,
+    DEFAULT_API_TOKEN_HOURS, DEFAULT_BIND, DEFAULT_DATABASE_URL, DEFAULT_ONE_TIME_PASSWORD_HOURS,
     DEFAULT_SESSION_IDLE_HOURS, HOURS, Settings,
 };
 use clap::{Args, Parser, Subcommand};
@@ -52,6 +52,8 @@ enum BenchCommand {
     Sim(bioglove_tools::bench_sim::BenchSimArgs),
     /// Evaluation table of the web platform: filter and render one page, p50/p99.
     Table(BenchTableArgs),
+    /// REST API: evaluations with raw logs uploaded by concurrent clients, per second and p50/p99.
+    Upload(bioglove::bench::upload::BenchUploadArgs),
 }
 
 /// Parses the command line and runs the chosen command.
@@ -83,6 +85,9 @@ pub fn run() -> anyhow::Result<()> {
             a.iterations,
             a.database_url,
         )),
+        Command::Bench {
+            which: BenchCommand::Upload(args),
+        } => block_on(bioglove::bench::upload::run(args)),
         Command::Bench {
             which: BenchCommand::Broad(args),
         } => bioglove_tools::bench_broad::run(&args),
@@ -134,6 +139,9 @@ pub struct ServeArgs {
     /// Hours for which a one-time password from an administrator's reset can sign in.
     #[arg(long, env = "BIOGLOVE_ONE_TIME_PASSWORD_HOURS", default_value_t = DEFAULT_ONE_TIME_PASSWORD_HOURS, value_parser = clap::value_parser!(i64).range(HOURS))]
     pub one_time_password_hours: i64,
+    /// Hours for which a bearer token of the REST API (POST /api/v1/sessions) works.
+    #[arg(long, env = "BIOGLOVE_API_TOKEN_HOURS", default_value_t = DEFAULT_API_TOKEN_HOURS, value_parser = clap::value_parser!(i64).range(HOURS))]
+    pub api_token_hours: i64,
     /// Seed a demo institution, an administrator and two clinicians with random passwords (printed
     /// once) and a few hundred evaluations.
     #[arg(long)]
@@ -148,6 +156,7 @@ impl ServeArgs {
             trust_proxy: self.trust_proxy,
             session_idle_hours: self.session_idle_hours,
             one_time_password_hours: self.one_time_password_hours,
+            api_token_hours: self.api_token_hours,
             ..Settings::new(self.bind, self.db.database_url.clone())
         }
     }

@@ -12,7 +12,9 @@ pub const DEFAULT_DATABASE_URL: &str = "sqlite://bioglove.db";
 pub const DEFAULT_SESSION_IDLE_HOURS: i64 = 8;
 /// Default hours for which a one-time password from a reset signs in.
 pub const DEFAULT_ONE_TIME_PASSWORD_HOURS: i64 = 72;
-/// Accepted values of the two settings in hours above (one hour to 30 days).
+/// Default hours for which a REST API bearer token works.
+pub const DEFAULT_API_TOKEN_HOURS: i64 = 12;
+/// Accepted values of the settings in hours above (one hour to 30 days).
 pub const HOURS: RangeInclusive<i64> = 1..=720;
 /// Environment variable with the log filter (tracing `EnvFilter` syntax).
 pub const LOG_ENV: &str = "BIOGLOVE_LOG";
@@ -46,6 +48,10 @@ pub struct Settings {
     pub page_size: i64,
     /// A one-time password from a reset signs in for this many hours; then it needs a new reset.
     pub one_time_password_hours: i64,
+    /// A bearer token of the REST API works for this many hours after sign-in.
+    pub api_token_hours: i64,
+    /// Largest raw log the API takes, uncompressed and as sent (bytes).
+    pub max_raw_log_bytes: u64,
 }
 
 impl std::fmt::Debug for Settings {
@@ -78,6 +84,8 @@ impl Settings {
             throttle_window_s: 15 * 60,
             page_size: 25,
             one_time_password_hours: DEFAULT_ONE_TIME_PASSWORD_HOURS,
+            api_token_hours: DEFAULT_API_TOKEN_HOURS,
+            max_raw_log_bytes: bioglove_wire::MAX_RAW_LOG_BYTES,
         }
     }
 }

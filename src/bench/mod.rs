@@ -1,3 +1,5 @@
-//! Benchmarks of the server (the sensing core's are in `tools` and the crates' `benches/`).
+//! Benchmarks of the server as a whole (figures, never timed assertions in tests); the sensing
+//! core's are in `bioglove-tools` and the crates' `benches/`.
 
 pub mod table;
+pub mod upload;

@@ -9,7 +9,7 @@ use axum::response::{IntoResponse, Response};
 use tower_sessions::Session;
 
 /// Session key of the token.
-const CSRF: &str = "csrf";
+pub(crate) const CSRF: &str = "csrf";
 
 /// Largest form body the check reads (forms are small; uploads go through the API).
 const MAX_FORM_BYTES: usize = 64 * 1024;

@@ -13,10 +13,10 @@ use std::sync::Arc;
 use tower_sessions::Session;
 
 /// Signed-in user id (also stored in its own column by the session store).
-const USER_ID: &str = crate::db::sessions::USER_ID_KEY;
+pub(crate) const USER_ID: &str = crate::db::sessions::USER_ID_KEY;
 /// The user's `auth_epoch` when the session signed in: changing it (new password, reset, sign-out
 /// everywhere) ends every session that holds the old one.
-const EPOCH: &str = "auth_epoch";
+pub(crate) const EPOCH: &str = "auth_epoch";
 
 /// The signed-in, active user of this request (set by [`load_user`]).
 #[derive(Clone, Debug)]
