@@ -1,16 +1,21 @@
 //! The API's errors: RFC 9457 problem documents (`application/problem+json`).
 
-use axum::http::{HeaderValue, StatusCode, header};
+//! They are rendered, logged and given the request id by the one error layer of the server
+//! ([`crate::web::error::render_errors`]), like the pages' errors.
+
+use crate::web::error::AppError;
+use axum::http::{HeaderValue, header};
 use axum::response::{IntoResponse, Response};
-use bioglove_wire::problem::PROBLEM_JSON;
 use bioglove_wire::{FieldError, Problem, ProblemKind};
 
 /// A failed API request: the problem document and any header that goes with it.
 #[derive(Debug)]
 pub struct ApiError {
-    /// The document sent.
-    pub problem: Problem,
+    /// The document sent (boxed: handlers return it in every `Result`).
+    pub problem: Box<Problem>,
     headers: Vec<(header::HeaderName, HeaderValue)>,
+    /// An internal cause, for the log only.
+    cause: Option<anyhow::Error>,
 }
 
 /// Shorthand for handler results.
@@ -20,16 +25,18 @@ impl ApiError {
     /// A problem of `kind` with this detail.
     pub fn new(kind: ProblemKind, detail: impl Into<String>) -> ApiError {
         ApiError {
-            problem: Problem::new(kind, detail),
+            problem: Box::new(Problem::new(kind, detail)),
             headers: Vec::new(),
+            cause: None,
         }
     }
 
     /// 422 listing the fields that failed.
     pub fn validation(errors: Vec<FieldError>) -> ApiError {
         ApiError {
-            problem: Problem::validation(errors),
+            problem: Box::new(Problem::validation(errors)),
             headers: Vec::new(),
+            cause: None,
         }
     }
 
@@ -51,17 +58,17 @@ impl ApiError {
         )
     }
 
-    /// 500: the cause is logged under a reference that the detail gives.
+    /// 500: the cause is logged with the request id, which the document's `instance` gives.
     pub fn internal(cause: impl std::fmt::Display) -> ApiError {
-        let reference = crate::random::hex::<4>();
-        tracing::error!(reference = %reference, error = %cause, "API request failed");
-        ApiError::new(
-            ProblemKind::Internal,
-            format!(
-                "The server could not complete this request; nothing was stored. Try again; if it \
-                 keeps happening, give the reference {reference} to your administrator."
-            ),
-        )
+        ApiError {
+            cause: Some(anyhow::anyhow!("{cause}")),
+            ..ApiError::new(
+                ProblemKind::Internal,
+                "The server could not complete this request; nothing was stored. Try again; if \
+                 it keeps happening, give this answer's request id (`instance`) to your \
+                 administrator.",
+            )
+        }
     }
 
     /// Adds a response header.
@@ -83,19 +90,15 @@ impl From<anyhow::Error> for ApiError {
     }
 }
 
-/// A problem document as a response (also for problems built elsewhere, e.g. 405).
-pub fn problem_response(problem: &Problem) -> Response {
-    let status = StatusCode::from_u16(problem.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
-    let body = serde_json::to_vec(problem).unwrap_or_default();
-    let mut resp = (status, body).into_response();
-    resp.headers_mut()
-        .insert(header::CONTENT_TYPE, HeaderValue::from_static(PROBLEM_JSON));
-    resp
-}
+pub use crate::web::error::problem_response;
 
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
-        let mut resp = problem_response(&self.problem);
+        let mut resp = AppError::Problem {
+            problem: self.problem,
+            cause: self.cause,
+        }
+        .into_response();
         for (name, value) in self.headers {
             resp.headers_mut().insert(name, value);
         }

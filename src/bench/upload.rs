@@ -66,7 +66,7 @@ fn raw_log(bytes: usize) -> Vec<u8> {
     };
     let mut i = 0_u64;
     while s.len() < bytes {
-        let start = if i % 2 == 0 { '*' } else { '+' };
+        let start = if i.is_multiple_of(2) { '*' } else { '+' };
         s.push_str(&format!(
             "{:.6} {start}{:.4};{:.4};{:.4};{:.2};{:.2};{:.2};{:.2};{:.2};{:.2}#{:.4};{:.4};{:.4}#\n",
             i as f64 * 0.0227,
@@ -132,7 +132,7 @@ fn evaluation(uuid: &str, n: usize) -> serde_json::Value {
         "max_flexion": 61.5, "max_extension": 55.0, "max_pronation": 80.0,
         "max_supination": 82.25, "max_radial_deviation": 18.0, "max_ulnar_deviation": 29.0,
         "max_rigidity_improvement": 0.0,
-        "limb": if n % 2 == 0 { "left" } else { "right" },
+        "limb": if n.is_multiple_of(2) { "left" } else { "right" },
         "sensor_position": "top", "methodology": "active",
         "algorithm": "madgwick:0.106/anatomical", "client_version": "bioglove-bench/0.1.0"
     })
@@ -156,7 +156,7 @@ async fn client(shared: Arc<Shared>, token: String) -> anyhow::Result<Timings> {
         };
         let uuid = uuid::Uuid::new_v4().to_string();
         let body = Bytes::from(serde_json::to_vec(&evaluation(&uuid, n))?);
-        let attempts = if shared.retry_every > 0 && n % shared.retry_every == 0 {
+        let attempts = if shared.retry_every > 0 && n.is_multiple_of(shared.retry_every) {
             2
         } else {
             1

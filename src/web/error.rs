@@ -3,16 +3,18 @@
 //! A handler answers an [`AppError`] as a value: its response carries the error and no body yet.
 //! [`render_errors`], one layer around every route, logs it (once, inside the request's span,
 //! which carries the request id) and renders it for whoever asked: an error page, a message in
-//! the page's message area for htmx, or a problem document ([`Problem`]) under `/api/`.
+//! the page's message area for htmx, or an RFC 9457 problem document ([`Problem`], the API's
+//! wire type) under `/api/`, with the request id as its `instance`.
 
 use super::flash::Flash;
 use super::htmx::is_htmx;
-use super::problem::Problem;
 use askama::Template;
 use axum::extract::Request;
-use axum::http::{HeaderValue, StatusCode};
+use axum::http::{HeaderValue, StatusCode, header};
 use axum::middleware::Next;
 use axum::response::{Html, IntoResponse, Response};
+use bioglove_wire::problem::PROBLEM_JSON;
+use bioglove_wire::{Problem, ProblemKind};
 use std::sync::Arc;
 use tower_http::request_id::RequestId;
 
@@ -35,6 +37,14 @@ pub enum AppError {
     /// 500: anything else; the cause is logged, the user sees the request id.
     #[error("internal error")]
     Internal(#[from] anyhow::Error),
+    /// An API answer with its own problem document; `cause` (internal faults) is logged.
+    #[error("{}", .problem.detail)]
+    Problem {
+        /// The document sent (its `instance` is set to the request id when rendered).
+        problem: Box<Problem>,
+        /// What to log, never sent.
+        cause: Option<anyhow::Error>,
+    },
 }
 
 impl From<sqlx::Error> for AppError {
@@ -66,12 +76,16 @@ impl AppError {
             AppError::Forbidden | AppError::Csrf => StatusCode::FORBIDDEN,
             AppError::BadRequest(_) => StatusCode::BAD_REQUEST,
             AppError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+            AppError::Problem { problem, .. } => {
+                StatusCode::from_u16(problem.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR)
+            }
         }
     }
 
     /// Heading of the error page.
-    fn title(&self) -> &'static str {
+    fn title(&self) -> &str {
         match self {
+            AppError::Problem { problem, .. } => &problem.title,
             AppError::NotFound => "Not found",
             AppError::Forbidden => "Access denied",
             AppError::Csrf => "Form expired",
@@ -90,7 +104,15 @@ impl AppError {
 
     /// The error as a problem document (the API's face).
     pub fn problem(&self) -> Problem {
-        Problem::new(self.status()).with_detail(self.message())
+        let kind = match self {
+            AppError::Problem { problem, .. } => return (**problem).clone(),
+            AppError::NotFound => ProblemKind::NotFound,
+            AppError::Forbidden => ProblemKind::Forbidden,
+            AppError::Csrf => ProblemKind::CsrfFailed,
+            AppError::BadRequest(_) => ProblemKind::BadRequest,
+            AppError::Internal(_) => ProblemKind::Internal,
+        };
+        Problem::new(kind, self.message())
     }
 }
 
@@ -157,11 +179,11 @@ pub async fn render_errors(req: Request, next: Next) -> Response {
     let (mut parts, _) = resp.into_parts();
     parts.extensions.remove::<Failure>();
     let face = match face {
-        Face::Api => error
-            .problem()
-            .with_instance(path)
-            .with_request_id(request_id)
-            .into_response(),
+        Face::Api => {
+            let mut problem = error.problem();
+            problem.instance = request_id;
+            problem_response(&problem)
+        }
         Face::Htmx => htmx_message(&error, request_id.as_deref()),
         Face::Page => error_page(&error, request_id.as_deref()),
     };
@@ -172,8 +194,11 @@ pub async fn render_errors(req: Request, next: Next) -> Response {
 
 fn log(error: &AppError) {
     match error {
-        AppError::Internal(cause) => {
-            tracing::error!(status = 500, error = %format!("{cause:#}"), "request failed");
+        AppError::Internal(cause)
+        | AppError::Problem {
+            cause: Some(cause), ..
+        } => {
+            tracing::error!(status = error.status().as_u16(), error = %format!("{cause:#}"), "request failed");
         }
         other => {
             tracing::debug!(status = other.status().as_u16(), reason = %other, "request refused");
@@ -198,6 +223,16 @@ fn error_page(error: &AppError, request_id: Option<&str>) -> Response {
     }
 }
 
+/// A problem document as a response.
+pub fn problem_response(problem: &Problem) -> Response {
+    let status = StatusCode::from_u16(problem.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
+    let body = serde_json::to_vec(problem).unwrap_or_default();
+    let mut resp = (status, body).into_response();
+    resp.headers_mut()
+        .insert(header::CONTENT_TYPE, HeaderValue::from_static(PROBLEM_JSON));
+    resp
+}
+
 /// For htmx: the message, put in the page's message area instead of the request's target.
 fn htmx_message(error: &AppError, request_id: Option<&str>) -> Response {
     let text = match (error, request_id) {
@@ -217,7 +252,6 @@ mod tests {
     use super::*;
     use axum::Router;
     use axum::body::Body;
-    use axum::http::header;
     use axum::routing::get;
     use tower::ServiceExt as _;
     use tower_http::request_id::{MakeRequestUuid, SetRequestIdLayer};
@@ -232,6 +266,15 @@ mod tests {
                 get(|| async { AppError::Internal(anyhow::anyhow!("disk on fire")) }),
             )
             .route("/api/v1/secret", get(|| async { AppError::Forbidden }))
+            .route(
+                "/api/v1/fault",
+                get(|| async {
+                    AppError::Problem {
+                        problem: Box::new(Problem::new(ProblemKind::Internal, "try again")),
+                        cause: Some(anyhow::anyhow!("disk on fire")),
+                    }
+                }),
+            )
             .route(
                 "/with-cookie",
                 get(|| async { ([(header::SET_COOKIE, "s=1")], AppError::Csrf) }),
@@ -320,26 +363,40 @@ mod tests {
         )
         .await;
         assert_eq!(status, StatusCode::FORBIDDEN);
-        assert_eq!(h[header::CONTENT_TYPE], super::super::problem::PROBLEM_JSON);
+        assert_eq!(h[header::CONTENT_TYPE], PROBLEM_JSON);
         let p: Problem = serde_json::from_str(&body).unwrap();
         assert_eq!(
             p,
             Problem {
-                problem_type: "about:blank".into(),
-                title: "Forbidden".into(),
+                type_uri: "urn:bioglove:problem:forbidden".into(),
+                title: "Not allowed".into(),
                 status: 403,
-                detail: Some("You do not have access to this page".into()),
-                instance: Some("/api/v1/secret".into()),
-                request_id: Some("req-3".into()),
+                detail: "You do not have access to this page".into(),
+                instance: Some("req-3".into()),
+                errors: Vec::new(),
             }
         );
         let (status, h, body) = send("/api/v1/nothing-here", &[]).await;
         assert_eq!(status, StatusCode::NOT_FOUND);
-        assert_eq!(h[header::CONTENT_TYPE], super::super::problem::PROBLEM_JSON);
+        assert_eq!(h[header::CONTENT_TYPE], PROBLEM_JSON);
+        let p: Problem = serde_json::from_str(&body).unwrap();
+        assert_eq!(p.kind(), Some(ProblemKind::NotFound));
         assert!(
-            body.contains("\"instance\":\"/api/v1/nothing-here\""),
+            uuid::Uuid::parse_str(p.instance.as_deref().unwrap()).is_ok(),
             "{body}"
         );
+    }
+
+    #[tokio::test]
+    async fn an_api_problem_keeps_its_document_and_never_sends_its_cause() {
+        let (status, _, body) = send("/api/v1/fault", &[("x-request-id", "req-4")]).await;
+        assert_eq!(status, StatusCode::INTERNAL_SERVER_ERROR);
+        let p: Problem = serde_json::from_str(&body).unwrap();
+        assert_eq!(
+            (p.detail.as_str(), p.instance.as_deref()),
+            ("try again", Some("req-4"))
+        );
+        assert!(!body.contains("disk on fire"), "{body}");
     }
 
     #[tokio::test]

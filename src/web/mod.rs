@@ -10,7 +10,6 @@ pub mod error;
 pub mod flash;
 pub mod forms;
 pub mod htmx;
-pub mod problem;
 pub mod routes;
 pub mod security_headers;
 pub mod startup;

@@ -19,7 +19,7 @@ impl Server {
             .local_addr()
             .unwrap()
             .port();
-        let child = Command::new(env!("CARGO_BIN_EXE_bioglove"))
+        let mut child = Command::new(env!("CARGO_BIN_EXE_bioglove"))
             .args([
                 "serve",
                 "--bind",
@@ -44,6 +44,8 @@ impl Server {
             }
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
+        let _ = child.kill();
+        let _ = child.wait();
         panic!("the server did not come up");
     }
 

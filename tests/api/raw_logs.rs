@@ -160,7 +160,9 @@ async fn bad_uploads_change_nothing(app: &TestApp) {
     let mut wrong_line = log.clone();
     let at = wrong_line.len() - 30;
     wrong_line[at] = b'x';
-    let cases: Vec<(&str, Vec<u8>, Vec<(&str, &str)>, u16, &str)> = vec![
+    // (what, body, headers, status, problem type)
+    type Case<'a> = (&'a str, Vec<u8>, Vec<(&'a str, &'a str)>, u16, &'a str);
+    let cases: Vec<Case> = vec![
         (
             "truncated gzip",
             gz[..gz.len() / 2].to_vec(),
