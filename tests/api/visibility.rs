@@ -21,7 +21,8 @@ fn page_total(html: &str) -> u64 {
         return 0;
     }
     let at = html.find(" evaluation").expect("a count on the page");
-    html[..at]
+    html.get(..at)
+        .expect("find gives a character boundary")
         .rsplit(|c: char| !c.is_ascii_digit())
         .next()
         .unwrap()

@@ -148,7 +148,7 @@ impl RespExt for Resp {
             303,
             "expected a redirect to {to}, got {} {}",
             self.status,
-            &self.body[..self.body.len().min(300)]
+            head(&self.body, 300)
         );
         assert_eq!(self.location(), Some(to));
     }
@@ -403,4 +403,13 @@ pub fn one_time_password(page: &str) -> String {
         .and_then(|s| s.split('<').next())
         .expect("the reset page shows a one-time password")
         .to_owned()
+}
+
+/// At most the first `max_bytes` of `s`, cut at a character boundary (for assertion messages).
+pub fn head(s: &str, max_bytes: usize) -> &str {
+    let mut end = s.len().min(max_bytes);
+    while !s.is_char_boundary(end) {
+        end -= 1;
+    }
+    s.get(..end).unwrap_or_default()
 }

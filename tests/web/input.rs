@@ -134,7 +134,7 @@ async fn hostile_strings_are_data_not_code(app: &TestApp) {
     assert!(
         r.body.contains("&#39; OR 1=1 --") || r.body.contains("&#x27; OR 1=1 --"),
         "{}",
-        &r.body[..r.body.len().min(2000)]
+        head(&r.body, 2000)
     );
     c.sign_in("a1", PW).await.assert_redirect("/");
     // SQL- and script-looking filters match nothing, and come back escaped.

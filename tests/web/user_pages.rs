@@ -49,7 +49,7 @@ async fn the_table_filters_pages_and_sorts_newest_first(app: &TestApp) {
         .get_htmx("/evaluations?patient=bulk&limb=left&min_flexion=50")
         .await;
     // BULK-050..059 with even i: 50, 52, 54, 56, 58.
-    assert!(r.body.contains("5 evaluations"), "{}", &r.body[..300]);
+    assert!(r.body.contains("5 evaluations"), "{}", head(&r.body, 300));
     let r = c.get_htmx("/evaluations?user=a1").await;
     assert!(r.body.contains("3 evaluations"));
     let r = c.get_htmx("/evaluations?raw=1").await;
@@ -58,7 +58,7 @@ async fn the_table_filters_pages_and_sorts_newest_first(app: &TestApp) {
     let r = c
         .get_htmx("/evaluations?from=2023-11-14&to=2023-11-14&tz=0")
         .await;
-    assert!(r.body.contains("60 evaluations"), "{}", &r.body[..300]);
+    assert!(r.body.contains("60 evaluations"), "{}", head(&r.body, 300));
     let r = c
         .get_htmx("/evaluations?from=2023-11-15&to=2023-11-15&tz=0")
         .await;

@@ -412,7 +412,7 @@ proptest! {
         let check = |e: RawLogError| -> Result<(), TestCaseError> {
             let text = e.to_string();
             prop_assert!(text.starts_with("line "), "{}", text);
-            let n: usize = text[5..].split(':').next().unwrap().parse().unwrap();
+            let n: usize = text.strip_prefix("line ").unwrap().split(':').next().unwrap().parse().unwrap();
             prop_assert!(n >= 1 && n <= lines);
             Ok(())
         };
@@ -445,9 +445,9 @@ proptest! {
             let hash = line.find('#').unwrap();
             let frame = parse_frame(&line.as_bytes()[..=hash]).unwrap();
             prop_assert_eq!(frame.imu, r.sample.imu);
-            let tail = &line[hash + 1..];
+            let tail = line.get(hash + 1..).unwrap();
             prop_assert!(tail.ends_with('#'));
-            let angles: Vec<f64> = tail[..tail.len() - 1].split(';').map(|x| x.parse().unwrap()).collect();
+            let angles: Vec<f64> = tail.strip_suffix('#').unwrap().split(';').map(|x| x.parse().unwrap()).collect();
             let a = r.angles_deg.unwrap();
             prop_assert_eq!(angles.len(), 3);
             prop_assert!((angles[0] - a.roll_deg).abs() <= 5.1e-5);

@@ -280,7 +280,7 @@ mod tests {
         ));
         let back = GOOD.replace("0.150000", "0.050000");
         assert_eq!(parse(&back), Err(RawLogError::TimeWentBack { line: 4 }));
-        let cut = &GOOD[..GOOD.len() - 10];
+        let cut = GOOD.get(..GOOD.len() - 10).unwrap();
         assert_eq!(parse(cut), Err(RawLogError::Truncated { line: 4 }));
         let angles = GOOD.replace("3.0000#\n", "3.0000\n");
         assert_eq!(parse(&angles), Err(RawLogError::BadAngles { line: 3 }));

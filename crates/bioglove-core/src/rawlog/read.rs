@@ -168,7 +168,8 @@ impl<'a> RawLogReader<'a> {
                 Some(l) => l?,
                 None => break,
             };
-            let (key, value) = text[1..].split_once('=').ok_or(RawLogError::BadMeta {
+            let meta = text.strip_prefix('@').unwrap_or(text);
+            let (key, value) = meta.split_once('=').ok_or(RawLogError::BadMeta {
                 line,
                 reason: MetaError::BadKey,
             })?;
