@@ -52,12 +52,20 @@ pub struct BenchUploadArgs {
 
 type Http = Client<HttpConnector, Full<Bytes>>;
 
-/// A raw log of about `bytes` bytes in the project's format, with varied numbers so that it
-/// compresses like a recorded one.
-fn raw_log(bytes: usize) -> Vec<u8> {
-    let mut s = String::with_capacity(bytes + 200);
-    s.push_str("bioglove-rawlog 1\n@patient_id=BENCH\n@source=sim\n");
-    let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+/// How long a [`synthetic_raw_log`] is.
+#[derive(Clone, Copy, Debug)]
+pub enum LogLength {
+    /// Exactly this many records.
+    Records(usize),
+    /// At least this many bytes.
+    Bytes(usize),
+}
+
+/// A raw log in the project's format (version 1), numbers varied by `seed` so that it
+/// compresses like a recorded one: the upload benchmark's payload and the API tests' logs.
+pub fn synthetic_raw_log(patient_id: &str, seed: u64, length: LogLength) -> Vec<u8> {
+    let mut s = format!("bioglove-rawlog 1\n@patient_id={patient_id}\n@source=sim\n");
+    let mut x = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
     let mut next = || {
         x ^= x << 13;
         x ^= x >> 7;
@@ -65,7 +73,10 @@ fn raw_log(bytes: usize) -> Vec<u8> {
         (x % 20_000) as f64 / 100.0 - 100.0
     };
     let mut i = 0_u64;
-    while s.len() < bytes {
+    while match length {
+        LogLength::Records(n) => i < n as u64,
+        LogLength::Bytes(n) => s.len() < n,
+    } {
         let start = if i.is_multiple_of(2) { '*' } else { '+' };
         s.push_str(&format!(
             "{:.6} {start}{:.4};{:.4};{:.4};{:.2};{:.2};{:.2};{:.2};{:.2};{:.2}#{:.4};{:.4};{:.4}#\n",
@@ -264,7 +275,7 @@ pub async fn run(args: BenchUploadArgs) -> anyhow::Result<()> {
         tokens.push(v["token"].as_str().context("no token")?.to_owned());
     }
 
-    let log = raw_log(args.log_bytes);
+    let log = synthetic_raw_log("BENCH", 1, LogLength::Bytes(args.log_bytes));
     let (body, mut log_headers) = if args.identity {
         (log.clone(), vec![])
     } else {

@@ -1,6 +1,7 @@
 //! A small JSON/bytes client for the API, and fixtures.
 #![allow(dead_code)]
 
+use bioglove::bench::upload::LogLength;
 use bytes::Bytes;
 use http_body_util::{BodyExt, Full};
 use hyper_util::client::legacy::Client as HyperClient;
@@ -178,36 +179,9 @@ pub fn upload(patient: &str) -> Value {
     })
 }
 
-/// A project raw log of `records` frames, numbers varied so that it compresses like a real one.
+/// A project raw log of `records` frames (the upload benchmark's generator).
 pub fn raw_log(records: usize, seed: u64) -> Vec<u8> {
-    let mut s = String::from("bioglove-rawlog 1\n@patient_id=P-1\n@source=sim\n");
-    let mut x = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-    let mut next = || {
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        (x % 20_000) as f64 / 100.0 - 100.0
-    };
-    for i in 0..records {
-        let start = if i % 2 == 0 { '*' } else { '+' };
-        s.push_str(&format!(
-            "{:.6} {start}{:.4};{:.4};{:.4};{:.2};{:.2};{:.2};{:.2};{:.2};{:.2}#{:.4};{:.4};{:.4}#\n",
-            i as f64 * 0.0227,
-            next() / 100.0,
-            next() / 100.0,
-            next() / 100.0,
-            next(),
-            next(),
-            next(),
-            next() * 3.0,
-            next() * 3.0,
-            next() * 3.0,
-            next(),
-            next() / 2.0,
-            next()
-        ));
-    }
-    s.into_bytes()
+    bioglove::bench::upload::synthetic_raw_log("P-1", seed, LogLength::Records(records))
 }
 
 /// The thesis app's lines.
