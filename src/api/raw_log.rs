@@ -103,18 +103,37 @@ fn receive_error(e: ReceiveError) -> ApiError {
 )]
 pub async fn put(
     State(state): State<AppState>,
-    me: ApiUser,
+    me: Result<ApiUser, ApiError>,
     Path(uuid): Path<String>,
     req: Request,
 ) -> ApiResult<Response> {
-    let (e, wire) = visible(&state, &me, &uuid).await?;
+    let (parts, mut body) = req.into_parts();
+    let answer = match me {
+        Ok(me) => store_log(&state, &me, &uuid, &parts.headers, &mut body).await,
+        Err(e) => Err(e),
+    };
+    if answer.is_err() {
+        // The client may still be sending: it hears the refusal instead of a reset connection.
+        upload_stream::drain(&mut body, state.settings.max_raw_log_bytes).await;
+    }
+    answer
+}
+
+/// Checks, receives and stores the log of `put`; on an error the body may be partly unread.
+async fn store_log(
+    state: &AppState,
+    me: &ApiUser,
+    uuid: &str,
+    headers: &HeaderMap,
+    body: &mut Body,
+) -> ApiResult<Response> {
+    let (e, wire) = visible(state, me, uuid).await?;
     if e.user_id != me.user.id {
         return Err(ApiError::new(
             ProblemKind::Forbidden,
             "Only the clinician who uploaded the evaluation can send its raw log.",
         ));
     }
-    let headers = req.headers();
     let gzip = content_encoding(headers)?;
     let digests = match headers.get("content-digest") {
         Some(v) => upload_stream::parse_content_digest(v.to_str().unwrap_or(""))
@@ -134,7 +153,7 @@ pub async fn put(
         .raw_log_file_name()
         .unwrap_or_else(|| format!("{} raw log", e.patient_id));
     let received = upload_stream::receive(
-        req.into_body(),
+        body,
         Expect {
             gzip,
             digests,

@@ -360,7 +360,7 @@ fn process(body: ChannelReader, expect: &Expect) -> Result<Received, ReceiveErro
 
 /// Receives the body: the async side forwards its bytes (counting them against the limit),
 /// the blocking side does the rest. The first failure of either side is the answer.
-pub async fn receive(body: Body, expect: Expect) -> Result<Received, ReceiveError> {
+pub async fn receive(body: &mut Body, expect: Expect) -> Result<Received, ReceiveError> {
     let (tx, rx) = tokio::sync::mpsc::channel::<Bytes>(8);
     let max = expect.max_bytes;
     let worker = tokio::task::spawn_blocking(move || {
@@ -373,7 +373,6 @@ pub async fn receive(body: Body, expect: Expect) -> Result<Received, ReceiveErro
         )
     });
     let forward = async move {
-        let mut body = body;
         let mut sent = 0_u64;
         while let Some(frame) = body.frame().await {
             let frame = frame.map_err(|e| ReceiveError::Interrupted(e.to_string()))?;
@@ -400,6 +399,34 @@ pub async fn receive(body: Body, expect: Expect) -> Result<Received, ReceiveErro
         (Err(e), _) => Err(e),
         (Ok(()), r) => r,
     }
+}
+
+/// A refused upload is read on and thrown away up to this much past the limit, for at most
+/// `DRAIN_SECONDS`: an HTTP/1.1 client that is still sending when the answer comes sees a reset
+/// connection, not the answer, if the server closes with unread bytes. Past that the connection
+/// is closed anyway (a client that sends `Expect: 100-continue` never sends a refused body).
+const DRAIN_PAST_LIMIT: u64 = 16 * 1024 * 1024;
+const DRAIN_SECONDS: u64 = 30;
+
+/// Reads the rest of a body that will not be used, within the bounds above. Whether the body
+/// ended is of no consequence to the caller: its answer is the refusal either way.
+pub async fn drain(body: &mut Body, max_bytes: u64) {
+    let budget = max_bytes.saturating_add(DRAIN_PAST_LIMIT);
+    if axum::body::HttpBody::size_hint(body).lower() > budget {
+        return; // declared far too large: not worth reading
+    }
+    let read_on = async {
+        let mut read = 0_u64;
+        while let Some(Ok(frame)) = body.frame().await {
+            if let Some(data) = frame.data_ref() {
+                read += data.len() as u64;
+                if read > budget {
+                    return;
+                }
+            }
+        }
+    };
+    let _ended = tokio::time::timeout(std::time::Duration::from_secs(DRAIN_SECONDS), read_on).await;
 }
 
 #[cfg(test)]
@@ -429,7 +456,7 @@ mod tests {
             .map(|d| parse_content_digest(&d).unwrap())
             .unwrap_or_default();
         receive(
-            Body::from(body),
+            &mut Body::from(body),
             Expect {
                 gzip,
                 digests,

@@ -371,3 +371,54 @@ on_both_engines!(
     concurrent_log_uploads_store_one_both,
     concurrent_log_uploads_store_one
 );
+
+/// A refusal known after the first line still reaches a client that is slow to send the rest:
+/// the server reads the body on instead of closing the connection under it (which a client
+/// still sending sees as a reset, not as the answer).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_refusal_reaches_a_client_still_sending() {
+    use tokio::io::{AsyncReadExt as _, AsyncWriteExt as _};
+    let app = TestApp::spawn(Engine::Sqlite).await.unwrap();
+    let _f = Fixture::seed(&app.db).await;
+    let api = signed_in(&app.base, "a1").await;
+    let uuid = new_evaluation(&api, "P-SLOW").await;
+    let before = stored_logs(&app).await;
+
+    let mut body = b"this is not a raw log\n".to_vec();
+    body.resize(2_000_000, b'x');
+    let addr = app.base.trim_start_matches("http://");
+    let mut tcp = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let head = format!(
+        "PUT /api/v1/evaluations/{uuid}/raw-log HTTP/1.1\r\nHost: {addr}\r\n\
+         Authorization: Bearer {}\r\nContent-Length: {}\r\n\r\n",
+        api.token.as_deref().unwrap(),
+        body.len()
+    );
+    tcp.write_all(head.as_bytes()).await.unwrap();
+    for (i, chunk) in body.chunks(64 * 1024).enumerate() {
+        tcp.write_all(chunk)
+            .await
+            .unwrap_or_else(|e| panic!("chunk {i} of the body: {e}"));
+        tokio::time::sleep(std::time::Duration::from_millis(5)).await;
+    }
+    let mut answer = Vec::new();
+    let mut buf = [0u8; 4096];
+    // Read up to the end of the (small) problem document.
+    while !String::from_utf8_lossy(&answer).contains("\"status\":415") {
+        let n = tcp
+            .read(&mut buf)
+            .await
+            .unwrap_or_else(|e| panic!("reading the answer: {e}"));
+        assert!(
+            n > 0,
+            "closed before the answer: {}",
+            String::from_utf8_lossy(&answer)
+        );
+        answer.extend_from_slice(&buf[..n]);
+    }
+    let answer = String::from_utf8_lossy(&answer);
+    assert!(answer.starts_with("HTTP/1.1 415"), "{answer}");
+    assert!(answer.contains("unsupported-media-type"), "{answer}");
+    assert_eq!(stored_logs(&app).await, before, "nothing stored");
+    app.finish().await;
+}
