@@ -142,6 +142,10 @@ pub struct ServeArgs {
     /// Hours for which a bearer token of the REST API (POST /api/v1/sessions) works.
     #[arg(long, env = "BIOGLOVE_API_TOKEN_HOURS", default_value_t = DEFAULT_API_TOKEN_HOURS, value_parser = clap::value_parser!(i64).range(HOURS))]
     pub api_token_hours: i64,
+    /// Largest raw log an upload may carry, in bytes (uncompressed and as sent); the default fits
+    /// a 6-hour surgery at the glove's rate.
+    #[arg(long, env = "BIOGLOVE_MAX_RAW_LOG_BYTES", default_value_t = bioglove_wire::MAX_RAW_LOG_BYTES, value_parser = clap::value_parser!(u64).range(1_000..))]
+    pub max_raw_log_bytes: u64,
     /// Seed a demo institution, an administrator and two clinicians with random passwords (printed
     /// once) and a few hundred evaluations.
     #[arg(long)]
@@ -157,6 +161,7 @@ impl ServeArgs {
             session_idle_hours: self.session_idle_hours,
             one_time_password_hours: self.one_time_password_hours,
             api_token_hours: self.api_token_hours,
+            max_raw_log_bytes: self.max_raw_log_bytes,
             ..Settings::new(self.bind, self.db.database_url.clone())
         }
     }
@@ -318,6 +323,8 @@ mod tests {
             "--trust-proxy",
             "--session-idle-hours",
             "2",
+            "--max-raw-log-bytes",
+            "5000000",
         ])
         .unwrap();
         let Command::Serve(args) = cli.command else {
@@ -328,6 +335,8 @@ mod tests {
         assert!(s.trust_proxy && !s.secure_cookies);
         assert_eq!(s.session_idle_hours, 2);
         assert_eq!(s.one_time_password_hours, DEFAULT_ONE_TIME_PASSWORD_HOURS);
+        assert_eq!(s.max_raw_log_bytes, 5_000_000);
         assert!(Cli::try_parse_from(["bioglove", "serve", "--session-idle-hours", "0"]).is_err());
+        assert!(Cli::try_parse_from(["bioglove", "serve", "--max-raw-log-bytes", "10"]).is_err());
     }
 }

@@ -6,11 +6,14 @@
 use super::auth::ApiUser;
 use super::error::{ApiError, ApiResult};
 use super::{ApiQuery, JsonBody};
+use crate::db::audit::{self, Action};
 use crate::db::evaluations::{self as evals, Scope};
 use crate::db::uploads::{self, Extras, UploadError};
 use crate::domain::Measure;
+use crate::web::client_ip::ClientIp;
 use crate::web::routes::evaluations::query::{FilterQuery, MinTexts};
 use crate::web::routes::evaluations::scope_of;
+use crate::web::routes::respond::actor;
 use crate::web::state::AppState;
 use crate::web::views::iso_utc;
 use axum::Json;
@@ -125,6 +128,7 @@ fn location(uuid: &str) -> HeaderValue {
 )]
 pub async fn create(
     State(state): State<AppState>,
+    ClientIp(ip): ClientIp,
     me: ApiUser,
     JsonBody(mut upload): JsonBody<EvaluationUpload>,
 ) -> ApiResult<Response> {
@@ -134,7 +138,18 @@ pub async fn create(
     let recorded_at = upload.recorded_at().map_err(ApiError::bad_request)?;
     match uploads::insert(&state.db, me.user.id, &upload, recorded_at).await {
         Ok(Ok(id)) => {
-            let (_, wire) = load(&state, id).await?;
+            let (e, wire) = load(&state, id).await?;
+            audit::record(
+                &state.db,
+                &actor(&me.user, ip),
+                Action::EvaluationUploaded,
+                &format!("evaluation #{id}"),
+                &format!(
+                    "patient {}, uuid {}, {}, client {}, API",
+                    e.patient_id, upload.uuid, upload.algorithm, upload.client_version
+                ),
+            )
+            .await?;
             Ok((
                 StatusCode::CREATED,
                 [(header::LOCATION, location(&upload.uuid))],

@@ -5,9 +5,10 @@ use super::error::{ApiError, ApiResult};
 use super::evaluations::visible;
 use super::upload_stream::{self, Expect, ReceiveError};
 use crate::db::Db;
-use crate::db::audit::{self, Action, Actor};
+use crate::db::audit::{self, Action};
 use crate::db::raw_logs::{self, Encoding, NewLog, Stored, StoredLog};
 use crate::web::client_ip::ClientIp;
+use crate::web::routes::respond::actor;
 use crate::web::state::AppState;
 use axum::Json;
 use axum::body::Body;
@@ -103,13 +104,14 @@ fn receive_error(e: ReceiveError) -> ApiError {
 )]
 pub async fn put(
     State(state): State<AppState>,
+    ClientIp(ip): ClientIp,
     me: Result<ApiUser, ApiError>,
     Path(uuid): Path<String>,
     req: Request,
 ) -> ApiResult<Response> {
     let (parts, mut body) = req.into_parts();
     let answer = match me {
-        Ok(me) => store_log(&state, &me, &uuid, &parts.headers, &mut body).await,
+        Ok(me) => store_log(&state, &me, ip, &uuid, &parts.headers, &mut body).await,
         Err(e) => Err(e),
     };
     if answer.is_err() {
@@ -123,6 +125,7 @@ pub async fn put(
 async fn store_log(
     state: &AppState,
     me: &ApiUser,
+    ip: String,
     uuid: &str,
     headers: &HeaderMap,
     body: &mut Body,
@@ -177,6 +180,17 @@ async fn store_log(
             let stored = raw_logs::info(&state.db, e.id)
                 .await?
                 .ok_or_else(|| ApiError::internal("raw log missing after storing it"))?;
+            audit::record(
+                &state.db,
+                &actor(&me.user, ip),
+                Action::RawLogUploaded,
+                &format!("evaluation #{}", e.id),
+                &format!(
+                    "patient {}, {} bytes, sha256 {}, API",
+                    e.patient_id, stored.size_bytes, stored.sha256
+                ),
+            )
+            .await?;
             Ok((StatusCode::CREATED, Json(info(&stored))).into_response())
         }
         Stored::Same(stored) => Ok((StatusCode::OK, Json(info(&stored))).into_response()),
@@ -329,14 +343,9 @@ pub async fn get(
     let log = raw_logs::info(&state.db, e.id)
         .await?
         .ok_or_else(|| ApiError::not_found("This evaluation has no raw log."))?;
-    let actor = Actor {
-        user_id: Some(me.user.id),
-        name: me.user.username.clone(),
-        ip,
-    };
     audit::record(
         &state.db,
-        &actor,
+        &actor(&me.user, ip),
         Action::RawLogDownloaded,
         &format!("evaluation #{}", e.id),
         &format!(

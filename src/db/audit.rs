@@ -42,11 +42,15 @@ pub enum Action {
     EvaluationDeleted,
     /// Raw log downloaded.
     RawLogDownloaded,
+    /// Evaluation uploaded through the API (a retry of a stored one is not recorded again).
+    EvaluationUploaded,
+    /// Raw log uploaded through the API (likewise).
+    RawLogUploaded,
 }
 
 impl Action {
     /// Every action, for the filter menu.
-    pub const ALL: [Action; 17] = [
+    pub const ALL: [Action; 19] = [
         Action::SignIn,
         Action::SignInFailed,
         Action::SignInInactive,
@@ -64,6 +68,8 @@ impl Action {
         Action::EvaluationRevalidated,
         Action::EvaluationDeleted,
         Action::RawLogDownloaded,
+        Action::EvaluationUploaded,
+        Action::RawLogUploaded,
     ];
 
     /// The stored name.
@@ -86,6 +92,8 @@ impl Action {
             Action::EvaluationRevalidated => "evaluation_revalidated",
             Action::EvaluationDeleted => "evaluation_deleted",
             Action::RawLogDownloaded => "raw_log_downloaded",
+            Action::EvaluationUploaded => "evaluation_uploaded",
+            Action::RawLogUploaded => "raw_log_uploaded",
         }
     }
 

@@ -8,8 +8,10 @@ use sqlx::Row as _;
 use sqlx::any::AnyRow;
 use std::sync::LazyLock;
 
-/// Largest raw log the server keeps (a 20-minute session at 22 Hz is well under 1 MiB).
-pub const MAX_RAW_LOG_BYTES: usize = 16 * 1024 * 1024;
+/// Largest raw log stored inline with an evaluation by [`insert`] (the demo's seeding path; a
+/// 20-minute session at 22 Hz is well under 1 MiB). Uploads through the API are stored in chunks
+/// by `db::raw_logs` under `Settings::max_raw_log_bytes`.
+pub const MAX_INLINE_RAW_LOG_BYTES: usize = 16 * 1024 * 1024;
 
 /// One evaluation with its owner and institution.
 #[derive(Clone, Debug)]
@@ -396,7 +398,7 @@ pub enum InsertError {
     /// The recording user has no institution.
     #[error("the user belongs to no institution")]
     NoInstitution,
-    /// The raw log is larger than [`MAX_RAW_LOG_BYTES`].
+    /// The raw log is larger than [`MAX_INLINE_RAW_LOG_BYTES`].
     #[error("the raw log is larger than 16 MiB")]
     RawLogTooLarge,
     /// The database failed.
@@ -416,7 +418,7 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 pub async fn insert(db: &Db, e: &NewEvaluation) -> Result<i64, InsertError> {
     if e.raw_log
         .as_ref()
-        .is_some_and(|(_, b)| b.len() > MAX_RAW_LOG_BYTES)
+        .is_some_and(|(_, b)| b.len() > MAX_INLINE_RAW_LOG_BYTES)
     {
         return Err(InsertError::RawLogTooLarge);
     }

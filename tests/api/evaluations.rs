@@ -57,12 +57,39 @@ async fn upload_round_trip_and_retry(app: &TestApp) {
         .await,
         1
     );
+    // The audit trail has the upload once, not its retries.
+    assert_eq!(
+        count(
+            app,
+            &format!(
+                "SELECT COUNT(*) FROM audit_log WHERE action = 'evaluation_uploaded' \
+                 AND actor = 'a1' AND detail LIKE '%uuid {uuid}%'"
+            )
+        )
+        .await,
+        1
+    );
 
     // The page shows it too, with the uploader and the institution.
     let mut web = TestClient::new(&app.base);
     web.sign_in("a2", PW).await;
     let page = web.get("/evaluations?patient=P-0042").await;
     assert!(page.body.contains("1 evaluation,"), "{}", page.body);
+    // Its detail page shows what the upload carried beside the maxima.
+    let id = count(
+        app,
+        &format!("SELECT id FROM evaluations WHERE client_uuid = '{uuid}'"),
+    )
+    .await;
+    let detail = web.get(&format!("/evaluations/{id}")).await;
+    for shown in [
+        "<dt>Sensor position</dt><dd>palm</dd>",
+        "<p class=\"notes\">first visit\nsecond line</p>",
+        "<code>madgwick:0.106/anatomical</code>",
+        "bioglove-test/1.0",
+    ] {
+        assert!(detail.body.contains(shown), "{shown} in {}", detail.body);
+    }
 
     // Same uuid, other content: 409 and nothing changed.
     let mut changed = up.clone();

@@ -82,6 +82,19 @@ async fn logs_round_trip_in_both_formats(app: &TestApp) {
         stored_logs(app).await,
         (fixture_logs + 1, fixture_chunks + chunks)
     );
+    // Audited once, with what was stored.
+    assert_eq!(
+        count(
+            app,
+            &format!(
+                "SELECT COUNT(*) FROM audit_log WHERE action = 'raw_log_uploaded' \
+                 AND detail LIKE '%sha256 {}%'",
+                sha256_hex(&log)
+            )
+        )
+        .await,
+        1
+    );
     // A different log for the same evaluation: 409, the first one is kept.
     api.put_log(&uuid, raw_log(100, 2), &[])
         .await

@@ -325,6 +325,18 @@ async fn the_account_page_lists_and_revokes_devices(app: &TestApp) {
     assert_eq!(other.get("/api/v1/preferences").await.status, 200);
     let page = web.get("/account/password").await;
     assert!(page.body.contains("No device is signed in."));
+    assert_eq!(
+        count(
+            app,
+            &format!(
+                "SELECT COUNT(*) FROM audit_log WHERE action = 'sign_out' AND actor = 'a1' \
+                 AND detail LIKE 'API token #{id},%'"
+            )
+        )
+        .await,
+        1,
+        "the revocation is audited once (not the other user's attempt)"
+    );
     // Changing the password signs out the other devices too.
     web2.post(
         "/account/password",

@@ -1,5 +1,6 @@
 //! The signed-in user's own account: change password, signed-in devices (API tokens).
 
+use super::respond::actor;
 use super::see_other;
 use crate::db::audit::{self, Action, Actor};
 use crate::db::{sessions, tokens, users};
@@ -68,11 +69,20 @@ async fn devices(state: &AppState, user_id: i64) -> Result<Vec<Device>, AppError
 async fn revoke_device(
     State(state): State<AppState>,
     ctx: Ctx,
+    ClientIp(ip): ClientIp,
     Signed(user): Signed,
     Path(id): Path<String>,
 ) -> Result<Response, AppError> {
     let id = super::path_id(&id)?;
     let msg = if tokens::revoke(&state.db, user.id, id).await? {
+        audit::record(
+            &state.db,
+            &actor(&user, ip),
+            Action::SignOut,
+            &users::username_key(&user.username),
+            &format!("API token #{id}, signed out from the account page"),
+        )
+        .await?;
         "The device is signed out."
     } else {
         "That device was signed out already."

@@ -15,6 +15,7 @@ use super::respond::{Caller, actor, with_message};
 use super::{path_id, see_other};
 use crate::db::audit::{self, Action};
 use crate::db::evaluations::{self as evals, Scope};
+use crate::db::uploads;
 use crate::db::users::User;
 use crate::web::auth::extractors::Signed;
 use crate::web::client_ip::ClientIp;
@@ -115,7 +116,11 @@ async fn detail(
     let id = path_id(&id)?;
     let (_, e) = visible(&state, &me, id).await?;
     let raw = evals::raw_log_info(&state.db, id).await?;
-    Ok(render(&DetailPage::new(ctx, e, raw, &me)))
+    let extras = uploads::extras(&state.db, &[id])
+        .await?
+        .remove(&id)
+        .unwrap_or_default();
+    Ok(render(&DetailPage::new(ctx, e, raw, extras, &me)))
 }
 
 async fn back_to_detail(Path(id): Path<String>) -> Result<Response, AppError> {

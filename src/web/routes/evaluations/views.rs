@@ -2,6 +2,7 @@
 
 use super::query::FilterQuery;
 use crate::db::evaluations::{Evaluation, RawLogInfo};
+use crate::db::uploads::Extras;
 use crate::db::users::User;
 use crate::domain::{ByMeasure, Limb, Measure, Methodology};
 use crate::web::context::Ctx;
@@ -169,13 +170,21 @@ pub struct DetailPage {
     pub measures: Vec<MeasureLine>,
     pub raw: Option<RawLogInfo>,
     pub raw_size: String,
+    /// What an API upload carried beside the maxima (empty for demo and older rows).
+    pub extras: Extras,
     pub can_discard: bool,
     pub admin: bool,
 }
 
 impl DetailPage {
     /// The page of `e` and its raw log for `me`.
-    pub fn new(ctx: Ctx, e: Evaluation, raw: Option<RawLogInfo>, me: &User) -> DetailPage {
+    pub fn new(
+        ctx: Ctx,
+        e: Evaluation,
+        raw: Option<RawLogInfo>,
+        extras: Extras,
+        me: &User,
+    ) -> DetailPage {
         let measures = e
             .measures
             .iter()
@@ -196,6 +205,7 @@ impl DetailPage {
                 .map(|r| views::bytes(r.size_bytes))
                 .unwrap_or_default(),
             raw,
+            extras,
             can_discard: !e.discarded && (me.is_admin || e.user_id == me.id),
             admin: me.is_admin,
             ctx,
