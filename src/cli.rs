@@ -29,6 +29,11 @@ enum Command {
         #[command(subcommand)]
         cmd: UserCommand,
     },
+    /// Bring a site's data of an older system into the database.
+    Import {
+        #[command(subcommand)]
+        from: ImportCommand,
+    },
     /// Benchmarks of the sensing core.
     Bench {
         #[command(subcommand)]
@@ -78,6 +83,9 @@ pub fn run() -> anyhow::Result<()> {
             let password = bioglove::accounts::read_password()?;
             block_on(account.create(&a.db.database_url, &password))
         }
+        Command::Import {
+            from: ImportCommand::Thesis(a),
+        } => block_on(import_thesis(a)),
         Command::Bench {
             which: BenchCommand::Table(a),
         } => block_on(bioglove::bench::table::run(
@@ -99,6 +107,26 @@ pub fn run() -> anyhow::Result<()> {
         Command::Simulate(args) => bioglove_tools::simulate::run(&args),
         Command::Bridge(args) => bioglove::bridge::run(args),
     }
+}
+
+/// `import thesis`: prints the report; exits with status 2 when something was skipped, so that a
+/// script notices.
+async fn import_thesis(a: ImportThesisArgs) -> anyhow::Result<()> {
+    let opts = bioglove::import::Options {
+        database: a.database,
+        logs: a.logs,
+        dry_run: a.dry_run,
+        utc_offset_min: bioglove::import::parse::utc_offset(&a.utc_offset)
+            .map_err(anyhow::Error::msg)?,
+    };
+    let report = bioglove::import::thesis::run(&a.db.database_url, &opts).await?;
+    print!("{report}");
+    if !report.problems.is_empty() {
+        use std::io::Write as _;
+        std::io::stdout().flush()?;
+        std::process::exit(2);
+    }
+    Ok(())
 }
 
 /// Runs an async command of the web platform to its end.
@@ -220,6 +248,36 @@ impl UserCreateArgs {
             self.admin,
         )
     }
+}
+
+/// `bioglove import …`.
+#[derive(Debug, Subcommand)]
+pub enum ImportCommand {
+    /// The 2018 system (the thesis's app): its SQLite tables and its folder of raw-log files.
+    /// Institutions, users (without their MD5 passwords: each needs a one-time password from an
+    /// administrator), evaluations with their discarded flag, and each raw log matched to its
+    /// evaluation by its file name `patientID ddmmyyyy hhmmss`. A second run imports nothing
+    /// twice; damaged rows and logs are reported and skipped (exit status 2).
+    Thesis(ImportThesisArgs),
+}
+
+/// Arguments of `import thesis`.
+#[derive(Debug, Args)]
+pub struct ImportThesisArgs {
+    /// The old system's SQLite database (opened read-only).
+    #[arg(long, value_name = "OLD.db")]
+    pub database: std::path::PathBuf,
+    /// Its folder of raw logs (`files/`).
+    #[arg(long, value_name = "FOLDER")]
+    pub logs: Option<std::path::PathBuf>,
+    /// Report what would be imported; write nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// The UTC offset of the old system's clock (its times carry no zone), e.g. +01:00.
+    #[arg(long, default_value = "+00:00", allow_hyphen_values = true)]
+    pub utc_offset: String,
+    #[command(flatten)]
+    pub db: DbArgs,
 }
 
 /// Arguments of `bench table`.

@@ -52,6 +52,9 @@ pub struct Settings {
     pub api_token_hours: i64,
     /// Largest raw log the API takes, uncompressed and as sent (bytes).
     pub max_raw_log_bytes: u64,
+    /// Rows read from the database per batch while a CSV export streams (memory stays bounded
+    /// whatever the filter matches).
+    pub export_batch_rows: i64,
 }
 
 impl std::fmt::Debug for Settings {
@@ -86,6 +89,7 @@ impl Settings {
             one_time_password_hours: DEFAULT_ONE_TIME_PASSWORD_HOURS,
             api_token_hours: DEFAULT_API_TOKEN_HOURS,
             max_raw_log_bytes: bioglove_wire::MAX_RAW_LOG_BYTES,
+            export_batch_rows: 500,
         }
     }
 }

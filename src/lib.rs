@@ -9,6 +9,8 @@ pub mod db;
 pub mod demo;
 pub mod domain;
 pub mod http_client;
+pub mod import;
 pub mod password;
 pub mod random;
+pub mod records;
 pub mod web;

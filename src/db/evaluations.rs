@@ -240,6 +240,71 @@ pub async fn list(
     .await
 }
 
+/// Where a walk through the table in its order (newest first) stopped: the last row's
+/// `(recorded_at, id)`.
+pub type Cursor = (i64, i64);
+
+/// Up to `limit` rows of the table for `f`, in the table's order, after `after` (from the start
+/// when `None`). The exports walk the whole filtered table with it in bounded batches; unlike an
+/// offset, the cursor neither skips nor repeats rows when rows are added or removed meanwhile.
+pub async fn list_after(
+    db: &Db,
+    scope: Scope,
+    f: &EvaluationFilter,
+    after: Option<Cursor>,
+    limit: i64,
+) -> Result<Vec<Evaluation>, sqlx::Error> {
+    let mut w = filter_where(scope, f);
+    if let Some((at, id)) = after {
+        w.push(
+            "(e.recorded_at < ? OR (e.recorded_at = ? AND e.id < ?))",
+            [Bind::Int(at), Bind::Int(at), Bind::Int(id)],
+        );
+    }
+    let lim = w.next_placeholder(Bind::Int(limit));
+    let sql = format!(
+        "{} {} ORDER BY e.recorded_at DESC, e.id DESC LIMIT {lim}",
+        *SELECT_EVAL,
+        w.sql()
+    );
+    bind_all!(
+        sqlx::query_as::<_, Evaluation>(sqlx::AssertSqlSafe(sql)),
+        w.binds
+    )
+    .fetch_all(db.pool())
+    .await
+}
+
+/// Most evaluations a patient page shows (the newest ones).
+pub const MAX_PATIENT_EVALUATIONS: i64 = 1000;
+
+/// The evaluations of one patient of one institution that `scope` may see, newest first, at
+/// most [`MAX_PATIENT_EVALUATIONS`]. Patient IDs are an institution's own codes: the same code in
+/// another institution is another person.
+pub async fn of_patient(
+    db: &Db,
+    scope: Scope,
+    institution_id: i64,
+    patient_id: &str,
+) -> Result<Vec<Evaluation>, sqlx::Error> {
+    let mut w = Where::default();
+    scope.apply(&mut w);
+    w.push("e.institution_id = ?", [Bind::Int(institution_id)]);
+    w.push("e.patient_id = ?", [Bind::Text(patient_id.to_owned())]);
+    let lim = w.next_placeholder(Bind::Int(MAX_PATIENT_EVALUATIONS));
+    let sql = format!(
+        "{} {} ORDER BY e.recorded_at DESC, e.id DESC LIMIT {lim}",
+        *SELECT_EVAL,
+        w.sql()
+    );
+    bind_all!(
+        sqlx::query_as::<_, Evaluation>(sqlx::AssertSqlSafe(sql)),
+        w.binds
+    )
+    .fetch_all(db.pool())
+    .await
+}
+
 /// One evaluation, if `scope` may see it.
 pub async fn get(db: &Db, scope: Scope, id: i64) -> Result<Option<Evaluation>, sqlx::Error> {
     let mut w = Where::default();

@@ -233,6 +233,17 @@ pub async fn insert_bytes(
     file_name: &str,
     bytes: &[u8],
 ) -> Result<(), sqlx::Error> {
+    insert_bytes_as(conn, evaluation_id, file_name, bytes, None).await
+}
+
+/// Like [`insert_bytes`], naming the log's format (`bioglove-rawlog-1`, `thesis`) when known.
+pub async fn insert_bytes_as(
+    conn: &mut sqlx::AnyConnection,
+    evaluation_id: i64,
+    file_name: &str,
+    bytes: &[u8],
+    format: Option<&str>,
+) -> Result<(), sqlx::Error> {
     let mut enc = GzEncoder::new(Vec::new(), Compression::fast());
     // Writing to a Vec cannot fail.
     enc.write_all(bytes).expect("gzip into memory");
@@ -249,7 +260,7 @@ pub async fn insert_bytes(
     .bind(now_ms())
     .bind(gz.len() as i64)
     .bind(hex(&Sha256::digest(&gz)))
-    .bind(None::<String>)
+    .bind(format.map(str::to_owned))
     .execute(&mut *conn)
     .await?;
     for (seq, data) in gz.chunks(CHUNK_BYTES).enumerate() {

@@ -21,6 +21,8 @@ pub enum Engine {
 /// A running server and its database.
 pub struct TestApp {
     pub base: String,
+    /// The database URL (for the command-line tests against the same database).
+    pub url: String,
     pub db: Db,
     pub engine: Engine,
     sqlite_file: Option<PathBuf>,
@@ -88,6 +90,7 @@ impl TestApp {
         };
         let mut settings = test_settings(&url);
         adjust(&mut settings);
+        let db_url = url.clone();
         let db = Db::connect_with(&url, 5)
             .await
             .expect("open and migrate the test database");
@@ -100,6 +103,7 @@ impl TestApp {
         });
         Some(TestApp {
             base,
+            url: db_url,
             db,
             engine,
             sqlite_file,

@@ -6,6 +6,7 @@ pub mod auth;
 pub mod download;
 pub mod evaluations;
 pub mod paging;
+pub mod patients;
 pub mod respond;
 
 use super::auth::session::CurrentUser;
@@ -25,6 +26,7 @@ pub fn router() -> Router<AppState> {
         .merge(account::router())
         .merge(evaluations::router())
         .merge(admin::router())
+        .merge(patients::router())
         .fallback(|| async { AppError::NotFound })
 }
 

@@ -28,6 +28,10 @@ pub fn router() -> Router<AppState> {
     let back = || async { see_other("/admin/evaluations") };
     Router::new()
         .route("/admin/evaluations", get(evaluations))
+        .route(
+            "/admin/evaluations/export.csv",
+            get(super::export::admin_export),
+        )
         .route("/admin/evaluations/{id}/discard", post(discard).get(back))
         .route(
             "/admin/evaluations/{id}/revalidate",

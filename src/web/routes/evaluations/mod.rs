@@ -3,9 +3,11 @@
 //!
 //! - [`query`]: the filter as the query string sends it;
 //! - [`views`]: the table, its rows and the pages;
-//! - [`admin`]: the administrators' table, re-validation and deletion.
+//! - [`admin`]: the administrators' table, re-validation and deletion;
+//! - [`export`]: the tables as CSV.
 
 pub mod admin;
+pub mod export;
 pub mod query;
 pub mod views;
 
@@ -36,6 +38,7 @@ use views::{DetailPage, ResultsPartial, Table, list_response};
 pub fn router() -> Router<AppState> {
     Router::new()
         .route("/evaluations", get(list))
+        .route("/evaluations/export.csv", get(export::user_export))
         .route("/evaluations/{id}", get(detail))
         .route(
             "/evaluations/{id}/discard",

@@ -15,6 +15,8 @@ use axum::response::Response;
 pub struct Row {
     pub id: i64,
     pub patient_id: String,
+    /// The patient's page (their evaluations in this institution).
+    pub patient_url: String,
     pub iso: String,
     pub when: String,
     pub limb: Limb,
@@ -32,6 +34,7 @@ impl Row {
     fn new(e: Evaluation, me: &User, admin: bool) -> Row {
         Row {
             id: e.id,
+            patient_url: crate::web::routes::patients::url(e.institution_id, &e.patient_id),
             iso: views::iso_utc(e.recorded_at),
             when: views::display_utc(e.recorded_at),
             limb: e.limb,
@@ -56,6 +59,8 @@ pub struct Table {
     pub rows: Vec<Row>,
     pub total: i64,
     pub pager: Pager,
+    /// The CSV export of every row of this filter (all pages).
+    pub export_url: String,
     pub first: i64,
     pub last: i64,
     pub notices: Vec<String>,
@@ -76,7 +81,13 @@ impl Table {
         } else {
             "/evaluations"
         };
-        let pager = Pager::new(base, q.to_query(), &page);
+        let query = q.to_query();
+        let export_url = if query.is_empty() {
+            format!("{base}/export.csv")
+        } else {
+            format!("{base}/export.csv?{query}")
+        };
+        let pager = Pager::new(base, query, &page);
         let first = if page.total == 0 {
             0
         } else {
@@ -93,6 +104,7 @@ impl Table {
                 .collect(),
             total: page.total,
             pager,
+            export_url,
             first,
             last,
             notices,
@@ -162,6 +174,7 @@ pub struct MeasureLine {
 pub struct DetailPage {
     pub ctx: Ctx,
     pub e: Evaluation,
+    pub patient_url: String,
     pub iso: String,
     pub when: String,
     pub stored_iso: String,
@@ -186,6 +199,7 @@ impl DetailPage {
             })
             .collect();
         DetailPage {
+            patient_url: crate::web::routes::patients::url(e.institution_id, &e.patient_id),
             iso: views::iso_utc(e.recorded_at),
             when: views::display_utc(e.recorded_at),
             stored_iso: views::iso_utc(e.created_at),

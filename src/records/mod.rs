@@ -1,0 +1,14 @@
+//! Evaluations as clinical records: what leaves the server as files (CSV export) and what the
+//! records pages compute from them.
+//!
+//! - [`csv`]: RFC 4180 writing with spreadsheet formulas neutralised;
+//! - [`export`]: the columns of the evaluation export and one row per evaluation;
+//! - [`reference`]: normal and functional ranges and the minimal detectable change, cited;
+//! - [`history`]: a patient's series, changes and limb-to-limb percentages;
+//! - [`chart`]: the trend chart as SVG.
+
+pub mod chart;
+pub mod csv;
+pub mod export;
+pub mod history;
+pub mod reference;
