@@ -12,6 +12,7 @@ mod cli;
 mod csrf;
 mod import_thesis;
 mod input;
+mod patient_history;
 mod records_export;
 mod security;
 mod throttling;
