@@ -196,21 +196,18 @@ pub fn svg(h: &MeasureHistory, id: &str) -> String {
             );
         }
     }
-    // Legend.
+    // Legend, in the right margin above the axis labels.
     let lx = W - RIGHT + 4.0;
+    let (y1, y2) = (H - BOTTOM - 22.0, H - BOTTOM - 8.0);
     let _ = write!(
         o,
-        r#"<g class="legend"><line class="series s-left" x1="{lx}" x2="{:.1}" y1="{:.1}" y2="{:.1}"/><text x="{:.1}" y="{:.1}">left</text><line class="series s-right" x1="{lx}" x2="{:.1}" y1="{:.1}" y2="{:.1}"/><text x="{:.1}" y="{:.1}">right</text></g>"#,
+        r#"<g class="legend"><line class="series s-left" x1="{lx}" x2="{:.1}" y1="{y1:.1}" y2="{y1:.1}"/><text x="{:.1}" y="{:.1}">left</text><line class="series s-right" x1="{lx}" x2="{:.1}" y1="{y2:.1}" y2="{y2:.1}"/><text x="{:.1}" y="{:.1}">right</text></g>"#,
         lx + 18.0,
-        H - 26.0,
-        H - 26.0,
         lx + 22.0,
-        H - 22.0,
+        y1 + 4.0,
         lx + 18.0,
-        H - 10.0,
-        H - 10.0,
         lx + 22.0,
-        H - 6.0
+        y2 + 4.0
     );
     o.push_str("</svg>");
     o

@@ -5,10 +5,12 @@
 //! - [`export`]: the columns of the evaluation export and one row per evaluation;
 //! - [`reference`]: normal and functional ranges and the minimal detectable change, cited;
 //! - [`history`]: a patient's series, changes and limb-to-limb percentages;
-//! - [`chart`]: the trend chart as SVG.
+//! - [`chart`]: the trend chart as SVG;
+//! - [`report`]: the printed report's lines (maximum, % of target, reference ranges).
 
 pub mod chart;
 pub mod csv;
 pub mod export;
 pub mod history;
 pub mod reference;
+pub mod report;

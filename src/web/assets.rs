@@ -19,6 +19,11 @@ const FILES: &[(&str, &str, &[u8])] = &[
         include_bytes!("../../static/css/app.css"),
     ),
     (
+        "css/report.css",
+        "text/css; charset=utf-8",
+        include_bytes!("../../static/css/report.css"),
+    ),
+    (
         "js/app.js",
         "text/javascript; charset=utf-8",
         include_bytes!("../../static/js/app.js"),

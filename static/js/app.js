@@ -33,6 +33,12 @@
     var id = window.CSS && CSS.escape ? CSS.escape(t.id) : t.id;
     document.querySelectorAll('input[data-tz-of="' + id + '"]').forEach(offsetOfDate);
   });
-  document.addEventListener('DOMContentLoaded', function () { localise(document); });
+  document.addEventListener('DOMContentLoaded', function () {
+    localise(document);
+    // Report pages: "Print or save as PDF".
+    document.querySelectorAll('[data-print]').forEach(function (b) {
+      b.addEventListener('click', function () { window.print(); });
+    });
+  });
   document.addEventListener('htmx:afterSettle', function (e) { localise(e.target); });
 })();

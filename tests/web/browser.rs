@@ -19,12 +19,14 @@ fn find_chromedriver() -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
-struct Driver(Child);
+/// The chromedriver process and the browser profile, stopped and removed when dropped.
+pub struct Driver(Child, PathBuf);
 
 impl Drop for Driver {
     fn drop(&mut self) {
         let _ = self.0.kill();
         let _ = self.0.wait();
+        let _ = std::fs::remove_dir_all(&self.1);
     }
 }
 
@@ -40,47 +42,35 @@ async fn summary_contains(c: &fantoccini::Client, text: &str) -> bool {
     false
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn chromium_signs_in_filters_and_discards() {
+/// A headless Chromium driven through chromedriver, and the screenshot folder; `None` (skipped)
+/// when chromedriver is missing outside CI.
+pub async fn start_browser() -> Option<(Driver, fantoccini::Client, PathBuf)> {
     let Some(driver_path) = find_chromedriver() else {
         assert!(
             std::env::var("CI").map_or(true, |v| v != "true"),
             "chromedriver not found in CI"
         );
         eprintln!("skipped: chromedriver not found (set CHROMEDRIVER or install chromium-driver)");
-        return;
+        return None;
     };
     let chrome = std::env::var("CHROME").unwrap_or_else(|_| "/usr/bin/chromium".into());
-    let app = TestApp::spawn(Engine::Sqlite).await.unwrap();
-    let f = Fixture::seed(&app.db).await;
-    for i in 0..40 {
-        add_evaluation(
-            &app.db,
-            f.a2,
-            &format!("OLD-{i:02}"),
-            1_600_000_000_000 + i * 86_400_000,
-            "right",
-            30.0 + i as f64,
-            false,
-        )
-        .await;
-    }
 
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
         .unwrap()
         .port();
-    let _driver = Driver(
+    let profile = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("chrome-{}", bioglove::random::hex::<4>()));
+    let driver = Driver(
         Command::new(&driver_path)
             .arg(format!("--port={port}"))
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
             .expect("start chromedriver"),
+        profile.clone(),
     );
-    let profile = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("chrome-{}", bioglove::random::hex::<4>()));
     let caps: serde_json::Map<String, serde_json::Value> = serde_json::from_value(serde_json::json!({
         "goog:chromeOptions": {
             "binary": chrome,
@@ -107,6 +97,28 @@ async fn chromium_signs_in_filters_and_discards() {
     let c = client.expect("connect to chromedriver");
     let shots = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("screenshots");
     std::fs::create_dir_all(&shots).unwrap();
+    Some((driver, c, shots))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn chromium_signs_in_filters_and_discards() {
+    let Some((_driver, c, shots)) = start_browser().await else {
+        return;
+    };
+    let app = TestApp::spawn(Engine::Sqlite).await.unwrap();
+    let f = Fixture::seed(&app.db).await;
+    for i in 0..40 {
+        add_evaluation(
+            &app.db,
+            f.a2,
+            &format!("OLD-{i:02}"),
+            1_600_000_000_000 + i * 86_400_000,
+            "right",
+            30.0 + i as f64,
+            false,
+        )
+        .await;
+    }
 
     c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
     std::fs::write(shots.join("1-sign-in.png"), c.screenshot().await.unwrap()).unwrap();
@@ -268,13 +280,12 @@ async fn chromium_signs_in_filters_and_discards() {
     .unwrap();
 
     c.close().await.unwrap();
-    let _ = std::fs::remove_dir_all(&profile);
     app.finish().await;
     eprintln!("screenshots in {}", shots.display());
 }
 
 /// Fills in the sign-in form as `username` and waits for the evaluation table.
-async fn sign_in(c: &fantoccini::Client, username: &str) {
+pub async fn sign_in(c: &fantoccini::Client, username: &str) {
     c.find(Locator::Id("username"))
         .await
         .unwrap()

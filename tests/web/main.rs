@@ -14,6 +14,7 @@ mod import_thesis;
 mod input;
 mod patient_history;
 mod records_export;
+mod reports;
 mod security;
 mod throttling;
 mod user_pages;

@@ -26,7 +26,11 @@ async fn the_patient_page_shows_the_history(app: &TestApp) {
     let r2 = add_evaluation(&app.db, f.a1, "HIST-1", t0 + 21 * DAY, "right", 60.0, false).await;
     // Discarded: never in the charts, listed (greyed) only for administrators.
     let gone = add_evaluation(&app.db, f.a1, "HIST-1", t0 + 15 * DAY, "left", 10.0, false).await;
-    assert!(evaluations::set_discarded(&app.db, gone, true).await.unwrap());
+    assert!(
+        evaluations::set_discarded(&app.db, gone, true)
+            .await
+            .unwrap()
+    );
     // The same code in another institution is another patient.
     let other = add_evaluation(&app.db, f.b1, "HIST-1", t0 + 5 * DAY, "left", 20.0, false).await;
 
@@ -56,7 +60,10 @@ async fn the_patient_page_shows_the_history(app: &TestApp) {
     assert!(!body.contains(&format!("id=\"evaluation-{other}\"")));
 
     let flexion = section(body, "max_flexion");
-    assert!(flexion.contains("<svg class=\"trend\""), "server-rendered SVG");
+    assert!(
+        flexion.contains("<svg class=\"trend\""),
+        "server-rendered SVG"
+    );
     assert!(flexion.contains("role=\"img\"") && flexion.contains("<desc"));
     assert_eq!(flexion.matches("class=\"point p-left").count(), 3);
     assert_eq!(flexion.matches("class=\"point p-right").count(), 2);
@@ -87,7 +94,10 @@ async fn the_patient_page_shows_the_history(app: &TestApp) {
     let mut admin = app.client();
     admin.sign_in("admin", PW).await;
     let page = admin.get(&url).await;
-    assert!(page.body.contains(&format!("id=\"evaluation-{gone}\" class=\"discarded\"")));
+    assert!(
+        page.body
+            .contains(&format!("id=\"evaluation-{gone}\" class=\"discarded\""))
+    );
     assert!(!page.body.contains(&format!("data-evaluation=\"{gone}\"")));
     let b = admin
         .get(&format!("/patient?institution={}&id=HIST-1", f.inst_b))

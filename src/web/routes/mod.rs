@@ -7,6 +7,7 @@ pub mod download;
 pub mod evaluations;
 pub mod paging;
 pub mod patients;
+pub mod reports;
 pub mod respond;
 
 use super::auth::session::CurrentUser;
@@ -27,6 +28,7 @@ pub fn router() -> Router<AppState> {
         .merge(evaluations::router())
         .merge(admin::router())
         .merge(patients::router())
+        .merge(reports::router())
         .fallback(|| async { AppError::NotFound })
 }
 

@@ -9,6 +9,7 @@
 
 use crate::db::evaluations::{self as evals, Evaluation, MAX_PATIENT_EVALUATIONS, Scope};
 use crate::db::institutions;
+use crate::db::users::User;
 use crate::domain::Measure;
 use crate::records::history::{self, MeasureHistory, Verdict};
 use crate::records::{chart, reference};
@@ -39,11 +40,14 @@ pub fn url(institution_id: i64, patient_id: &str) -> String {
     format!("/patient?{q}")
 }
 
+/// The query string of the patient page and its report.
 #[derive(Debug, Default, Deserialize)]
 #[serde(default)]
-struct PatientQuery {
-    institution: String,
-    id: String,
+pub struct PatientQuery {
+    pub institution: String,
+    pub id: String,
+    /// `a4` (default) or `letter` (the report).
+    pub paper: String,
 }
 
 /// One change as the page lists it.
@@ -80,12 +84,11 @@ pub struct EvalLine {
     pub discarded: bool,
 }
 
-#[derive(Template)]
-#[template(path = "patients/history.html")]
-pub struct PatientPage {
-    pub ctx: Ctx,
+/// A patient's history, as the page and the printed report show it.
+pub struct History {
     pub patient_id: String,
     pub institution: String,
+    pub institution_id: i64,
     pub back: &'static str,
     pub sections: Vec<MeasureSection>,
     pub evaluations: Vec<EvalLine>,
@@ -94,6 +97,20 @@ pub struct PatientPage {
     pub mdc_source: &'static str,
     pub citations: [&'static str; 5],
     pub measures: [Measure; Measure::COUNT],
+}
+
+impl History {
+    /// The link to the printable report of this history.
+    pub fn report_url(&self) -> String {
+        url(self.institution_id, &self.patient_id).replacen("/patient?", "/patient/report?", 1)
+    }
+}
+
+#[derive(Template)]
+#[template(path = "patients/history.html")]
+pub struct PatientPage {
+    pub ctx: Ctx,
+    pub h: History,
 }
 
 fn change_line(m: Measure, c: &history::Change) -> ChangeLine {
@@ -172,13 +189,15 @@ fn eval_line(e: &Evaluation) -> EvalLine {
     }
 }
 
-async fn page(
-    State(state): State<AppState>,
-    ctx: Ctx,
-    Signed(me): Signed,
-    Query(q): Query<PatientQuery>,
-) -> Result<Response, AppError> {
-    let wanted: Option<i64> = q.institution.trim().parse().ok();
+/// The history of patient `id` of institution `institution` (as the query string gives them),
+/// if `me` may see it; otherwise not found.
+pub async fn load(
+    state: &AppState,
+    me: &User,
+    institution: &str,
+    id: &str,
+) -> Result<History, AppError> {
+    let wanted: Option<i64> = institution.trim().parse().ok();
     // Users: their own institution only; any other is simply not found.
     let (scope, institution_id) = if me.is_admin {
         let inst = wanted.or(me.institution_id).ok_or(AppError::NotFound)?;
@@ -190,7 +209,7 @@ async fn page(
         }
         (Scope::Institution(own), own)
     };
-    let patient_id = q.id.trim().to_owned();
+    let patient_id = id.trim().to_owned();
     if patient_id.is_empty() {
         return Err(AppError::NotFound);
     }
@@ -207,8 +226,7 @@ async fn page(
         .filter(|h| !h.left.is_empty() || !h.right.is_empty())
         .map(|h| section(&h))
         .collect();
-    Ok(render(&PatientPage {
-        ctx,
+    Ok(History {
         back: if me.is_admin && me.institution_id != Some(institution_id) {
             "/admin/evaluations"
         } else {
@@ -218,10 +236,21 @@ async fn page(
         evaluations: evaluations.iter().map(eval_line).collect(),
         patient_id,
         institution,
+        institution_id,
         sections,
         mdc: reference::MDC_DEG,
         mdc_source: reference::MDC_SOURCE,
         citations: reference::CITATIONS,
         measures: Measure::ALL,
-    }))
+    })
+}
+
+async fn page(
+    State(state): State<AppState>,
+    ctx: Ctx,
+    Signed(me): Signed,
+    Query(q): Query<PatientQuery>,
+) -> Result<Response, AppError> {
+    let h = load(&state, &me, &q.institution, &q.id).await?;
+    Ok(render(&PatientPage { ctx, h }))
 }
