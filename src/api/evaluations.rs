@@ -67,6 +67,7 @@ pub fn to_wire(e: &evals::Evaluation, x: &Extras) -> Evaluation {
         notes: x.notes.clone(),
         algorithm: x.algorithm.clone().unwrap_or_else(|| UNKNOWN.into()),
         client_version: x.client_version.clone().unwrap_or_else(|| UNKNOWN.into()),
+        dbs: x.dbs.as_ref().map(|(_, t)| t.clone()),
     };
     Evaluation {
         upload,
@@ -131,6 +132,9 @@ pub async fn create(
     upload.validate().map_err(ApiError::validation)?;
     // One UUID, one spelling: retries in another case are the same evaluation.
     upload.uuid = upload.uuid.to_ascii_lowercase();
+    if let Some(d) = upload.dbs.as_mut() {
+        d.session_uuid = d.session_uuid.to_ascii_lowercase();
+    }
     let recorded_at = upload.recorded_at().map_err(ApiError::bad_request)?;
     match uploads::insert(&state.db, me.user.id, &upload, recorded_at).await {
         Ok(Ok(id)) => {
@@ -164,6 +168,12 @@ pub async fn create(
             ProblemKind::Forbidden,
             "Your account belongs to no institution, so it cannot store evaluations. Ask your administrator.",
         )),
+        Err(UploadError::DbsSession(why)) => {
+            Err(ApiError::validation(vec![bioglove_wire::FieldError::new(
+                "dbs.session_uuid",
+                why,
+            )]))
+        }
         Err(UploadError::Db(e)) => Err(e.into()),
     }
 }

@@ -334,6 +334,10 @@ pub async fn set_discarded(db: &Db, id: i64, discarded: bool) -> Result<bool, sq
 /// Deletes an evaluation and its raw log. Returns false when it did not exist.
 pub async fn delete(db: &Db, id: i64) -> Result<bool, sqlx::Error> {
     let mut tx = db.pool().begin().await?;
+    sqlx::query("DELETE FROM dbs_trials WHERE evaluation_id = $1")
+        .bind(id)
+        .execute(&mut *tx)
+        .await?;
     sqlx::query("DELETE FROM raw_logs WHERE evaluation_id = $1")
         .bind(id)
         .execute(&mut *tx)

@@ -6,6 +6,7 @@
 //! angles as `DOUBLE PRECISION`, `$1`-style placeholders (both engines accept them).
 
 pub mod audit;
+pub mod dbs;
 pub mod demo;
 pub mod evaluations;
 pub mod institutions;

@@ -22,6 +22,8 @@ pub struct Extras {
     pub date_time: Option<String>,
     /// The raw log: file name, uncompressed size, SHA-256.
     pub raw_log: Option<(String, i64, String)>,
+    /// The stimulation setting of a DBS trial, and its session's id.
+    pub dbs: Option<(i64, bioglove_wire::dbs::StimulationTrial)>,
 }
 
 /// Why an upload could not be stored.
@@ -30,6 +32,9 @@ pub enum UploadError {
     /// The uploader belongs to no institution, so the evaluation would belong to none.
     #[error("the account belongs to no institution")]
     NoInstitution,
+    /// The DBS session UUID names another patient's session, or another side.
+    #[error("{0}")]
+    DbsSession(String),
     /// The database failed.
     #[error(transparent)]
     Db(#[from] sqlx::Error),
@@ -47,7 +52,12 @@ pub async fn insert(
     let m = u.maxima();
     // One statement that writes first: on SQLite a transaction that reads before it writes can
     // fail at once under concurrent writers instead of waiting for the lock.
-    let row: Result<Option<(i64,)>, sqlx::Error> = sqlx::query_as(
+    // A DBS trial is stored with its evaluation, in one transaction that writes first.
+    let mut tx = match &u.dbs {
+        Some(_) => Some(db.pool().begin().await?),
+        None => None,
+    };
+    let q = sqlx::query_as(
         "INSERT INTO evaluations (client_uuid, user_id, institution_id, patient_id, recorded_at, limb, \
          methodology, max_flexion, max_extension, max_pronation, max_supination, max_radial_deviation, \
          max_ulnar_deviation, max_rigidity_improvement, discarded, created_at, sensor_position, notes, \
@@ -73,13 +83,29 @@ pub async fn insert(
     .bind(&u.notes)
     .bind(&u.algorithm)
     .bind(&u.client_version)
-    .bind(&u.date_time)
-    .fetch_optional(db.pool())
-    .await;
+    .bind(&u.date_time);
+    let row: Result<Option<(i64,)>, sqlx::Error> = match tx.as_mut() {
+        Some(tx) => q.fetch_optional(&mut **tx).await,
+        None => q.fetch_optional(db.pool()).await,
+    };
     match row {
-        Ok(Some((id,))) => Ok(Ok(id)),
+        Ok(Some((id,))) => {
+            if let (Some(mut tx), Some(trial)) = (tx, &u.dbs) {
+                match super::dbs::store_trial(&mut tx, id, trial).await {
+                    Ok(()) => tx.commit().await?,
+                    Err(super::dbs::TrialError::OtherSession(why)) => {
+                        return Err(UploadError::DbsSession(why));
+                    }
+                    Err(super::dbs::TrialError::Db(e)) => return Err(e.into()),
+                }
+            }
+            Ok(Ok(id))
+        }
         Ok(None) => Err(UploadError::NoInstitution),
-        Err(e) if is_unique_violation(&e) => match id_by_uuid(db, &u.uuid).await? {
+        Err(e) if is_unique_violation(&e) => match {
+            drop(tx);
+            id_by_uuid(db, &u.uuid).await?
+        } {
             Some(id) => Ok(Err(id)),
             None => Err(UploadError::Db(e)),
         },
@@ -125,8 +151,11 @@ pub async fn extras(db: &Db, ids: &[i64]) -> Result<HashMap<i64, Extras>, sqlx::
     let placeholders: Vec<String> = (1..=ids.len()).map(|i| format!("${i}")).collect();
     let sql = format!(
         "SELECT e.id, e.sensor_position, e.notes, e.algorithm, e.client_version, e.date_time, \
-         r.file_name, r.size_bytes, r.sha256 FROM evaluations e \
-         LEFT JOIN raw_logs r ON r.evaluation_id = e.id WHERE e.id IN ({})",
+         r.file_name, r.size_bytes, r.sha256, {} FROM evaluations e \
+         LEFT JOIN raw_logs r ON r.evaluation_id = e.id \
+         LEFT JOIN dbs_trials t ON t.evaluation_id = e.id \
+         LEFT JOIN dbs_sessions s ON s.id = t.session_id WHERE e.id IN ({})",
+        super::dbs::TRIAL_COLUMNS,
         placeholders.join(", ")
     );
     let mut q = sqlx::query(sqlx::AssertSqlSafe(sql));
@@ -150,6 +179,7 @@ pub async fn extras(db: &Db, ids: &[i64]) -> Result<HashMap<i64, Extras>, sqlx::
                     (Some(f), Some(s), Some(h)) => Some((f, s, h)),
                     _ => None,
                 },
+                dbs: super::dbs::trial_from_row(&r)?,
             },
         );
     }

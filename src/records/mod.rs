@@ -6,7 +6,8 @@
 //! - [`reference`]: normal and functional ranges and the minimal detectable change, cited;
 //! - [`history`]: a patient's series, changes and limb-to-limb percentages;
 //! - [`chart`]: the trend chart as SVG;
-//! - [`report`]: the printed report's lines (maximum, % of target, reference ranges).
+//! - [`report`]: the printed report's lines (maximum, % of target, reference ranges);
+//! - [`session`]: a DBS session's trials ranked, and improvement against amplitude.
 
 pub mod chart;
 pub mod csv;
@@ -14,3 +15,4 @@ pub mod export;
 pub mod history;
 pub mod reference;
 pub mod report;
+pub mod session;

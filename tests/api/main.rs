@@ -5,6 +5,7 @@
 mod common;
 
 mod client;
+mod dbs;
 mod evaluations;
 mod fault;
 mod openapi;

@@ -64,6 +64,9 @@ pub struct EvaluationUpload {
     pub algorithm: String,
     /// The uploading client and its version, e.g. `bioglove-web/0.1.0`.
     pub client_version: String,
+    /// A rigidity trial of a deep brain stimulation session: the stimulation setting tried.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dbs: Option<crate::dbs::StimulationTrial>,
 }
 
 impl EvaluationUpload {
@@ -122,6 +125,9 @@ impl EvaluationUpload {
             "client_version",
             token_problem(&self.client_version, MAX_CLIENT_VERSION_LEN),
         );
+        if let Some(d) = &self.dbs {
+            errors.extend(d.problems("dbs", uuid_problem));
+        }
         if errors.is_empty() {
             Ok(())
         } else {

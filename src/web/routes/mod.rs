@@ -3,6 +3,7 @@
 pub mod account;
 pub mod admin;
 pub mod auth;
+pub mod dbs;
 pub mod download;
 pub mod evaluations;
 pub mod paging;
@@ -29,6 +30,7 @@ pub fn router() -> Router<AppState> {
         .merge(admin::router())
         .merge(patients::router())
         .merge(reports::router())
+        .merge(dbs::router())
         .fallback(|| async { AppError::NotFound })
 }
 

@@ -81,6 +81,7 @@ struct EvaluationReport {
     sensor_position: String,
     algorithm: String,
     notes: String,
+    dbs: String,
     rows: Vec<MeasureRow>,
     targets_are_defaults: bool,
     printed: String,
@@ -99,8 +100,15 @@ async fn evaluation_report(
     // The recording clinician's targets: the report reads the same whoever prints it.
     let saved = preferences::get(&state.db, e.user_id).await?;
     let text = |v: Option<String>| v.unwrap_or_default();
-    let (sensor_position, algorithm, notes) = match extras {
-        Some(x) => (text(x.sensor_position), text(x.algorithm), text(x.notes)),
+    let (sensor_position, algorithm, notes, dbs) = match extras {
+        Some(x) => (
+            text(x.sensor_position),
+            text(x.algorithm),
+            text(x.notes),
+            x.dbs
+                .map(|(_, t)| crate::web::routes::evaluations::views::setting_text(&t))
+                .unwrap_or_default(),
+        ),
         None => Default::default(),
     };
     Ok(render(&EvaluationReport {
@@ -121,6 +129,7 @@ async fn evaluation_report(
         sensor_position,
         algorithm,
         notes,
+        dbs,
         printed: views::display_utc(crate::db::now_ms()),
         citations: reference::CITATIONS,
         patient_id: e.patient_id,

@@ -118,7 +118,13 @@ async fn detail(
     let id = path_id(&id)?;
     let (_, e) = visible(&state, &me, id).await?;
     let raw = evals::raw_log_info(&state.db, id).await?;
-    Ok(render(&DetailPage::new(ctx, e, raw, &me)))
+    let dbs = crate::db::uploads::extras(&state.db, &[id])
+        .await?
+        .remove(&id)
+        .and_then(|x| x.dbs);
+    let mut page = DetailPage::new(ctx, e, raw, &me);
+    page.dbs = dbs.map(|(session, t)| (session, views::setting_text(&t)));
+    Ok(render(&page))
 }
 
 async fn back_to_detail(Path(id): Path<String>) -> Result<Response, AppError> {

@@ -184,6 +184,22 @@ pub struct DetailPage {
     pub raw_size: String,
     pub can_discard: bool,
     pub admin: bool,
+    /// A DBS trial's session id and stimulation setting.
+    pub dbs: Option<(i64, String)>,
+}
+
+/// A stimulation setting in words.
+pub fn setting_text(t: &bioglove_wire::dbs::StimulationTrial) -> String {
+    format!(
+        "{} side, track {}, depth {:+.1} mm, contact {}, {:.1} mA, {:.0} µs, {:.0} Hz",
+        t.side.as_str(),
+        t.electrode_track,
+        t.depth_mm,
+        t.contact,
+        t.amplitude_ma,
+        t.pulse_width_us,
+        t.frequency_hz
+    )
 }
 
 impl DetailPage {
@@ -212,6 +228,7 @@ impl DetailPage {
             raw,
             can_discard: !e.discarded && (me.is_admin || e.user_id == me.id),
             admin: me.is_admin,
+            dbs: None,
             ctx,
             e,
         }
