@@ -102,13 +102,13 @@ pub async fn insert(
             Ok(Ok(id))
         }
         Ok(None) => Err(UploadError::NoInstitution),
-        Err(e) if is_unique_violation(&e) => match {
+        Err(e) if is_unique_violation(&e) => {
             drop(tx);
-            id_by_uuid(db, &u.uuid).await?
-        } {
-            Some(id) => Ok(Err(id)),
-            None => Err(UploadError::Db(e)),
-        },
+            match id_by_uuid(db, &u.uuid).await? {
+                Some(id) => Ok(Err(id)),
+                None => Err(UploadError::Db(e)),
+            }
+        }
         Err(e) => Err(e.into()),
     }
 }

@@ -114,7 +114,7 @@ async fn evaluation_report(
     Ok(render(&EvaluationReport {
         paper: Paper::from_query(&q.paper),
         self_url: format!("/evaluations/{id}/report"),
-        rows: report::rows(&e.measures, &saved.clone().unwrap_or_default()),
+        rows: report::rows(&e.measures, &saved.unwrap_or_default()),
         targets_are_defaults: saved.is_none(),
         institution: e.institution_name.clone(),
         patient_url: patients::url(e.institution_id, &e.patient_id),
