@@ -3,9 +3,12 @@
 pub mod account;
 pub mod admin;
 pub mod auth;
+pub mod dbs;
 pub mod download;
 pub mod evaluations;
 pub mod paging;
+pub mod patients;
+pub mod reports;
 pub mod respond;
 
 use super::auth::session::CurrentUser;
@@ -25,6 +28,9 @@ pub fn router() -> Router<AppState> {
         .merge(account::router())
         .merge(evaluations::router())
         .merge(admin::router())
+        .merge(patients::router())
+        .merge(reports::router())
+        .merge(dbs::router())
         .fallback(|| async { AppError::NotFound })
 }
 

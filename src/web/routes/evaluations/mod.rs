@@ -3,9 +3,11 @@
 //!
 //! - [`query`]: the filter as the query string sends it;
 //! - [`views`]: the table, its rows and the pages;
-//! - [`admin`]: the administrators' table, re-validation and deletion.
+//! - [`admin`]: the administrators' table, re-validation and deletion;
+//! - [`export`]: the tables as CSV.
 
 pub mod admin;
+pub mod export;
 pub mod query;
 pub mod views;
 
@@ -37,6 +39,7 @@ use views::{DetailPage, ResultsPartial, Table, list_response};
 pub fn router() -> Router<AppState> {
     Router::new()
         .route("/evaluations", get(list))
+        .route("/evaluations/export.csv", get(export::user_export))
         .route("/evaluations/{id}", get(detail))
         .route(
             "/evaluations/{id}/discard",
@@ -120,7 +123,10 @@ async fn detail(
         .await?
         .remove(&id)
         .unwrap_or_default();
-    Ok(render(&DetailPage::new(ctx, e, raw, extras, &me)))
+    let dbs = extras.dbs.clone();
+    let mut page = DetailPage::new(ctx, e, raw, extras, &me);
+    page.dbs = dbs.map(|(session, t)| (session, views::setting_text(&t)));
+    Ok(render(&page))
 }
 
 async fn back_to_detail(Path(id): Path<String>) -> Result<Response, AppError> {

@@ -16,6 +16,8 @@ use axum::response::Response;
 pub struct Row {
     pub id: i64,
     pub patient_id: String,
+    /// The patient's page (their evaluations in this institution).
+    pub patient_url: String,
     pub iso: String,
     pub when: String,
     pub limb: Limb,
@@ -33,6 +35,7 @@ impl Row {
     fn new(e: Evaluation, me: &User, admin: bool) -> Row {
         Row {
             id: e.id,
+            patient_url: crate::web::routes::patients::url(e.institution_id, &e.patient_id),
             iso: views::iso_utc(e.recorded_at),
             when: views::display_utc(e.recorded_at),
             limb: e.limb,
@@ -57,6 +60,8 @@ pub struct Table {
     pub rows: Vec<Row>,
     pub total: i64,
     pub pager: Pager,
+    /// The CSV export of every row of this filter (all pages).
+    pub export_url: String,
     pub first: i64,
     pub last: i64,
     pub notices: Vec<String>,
@@ -77,7 +82,13 @@ impl Table {
         } else {
             "/evaluations"
         };
-        let pager = Pager::new(base, q.to_query(), &page);
+        let query = q.to_query();
+        let export_url = if query.is_empty() {
+            format!("{base}/export.csv")
+        } else {
+            format!("{base}/export.csv?{query}")
+        };
+        let pager = Pager::new(base, query, &page);
         let first = if page.total == 0 {
             0
         } else {
@@ -94,6 +105,7 @@ impl Table {
                 .collect(),
             total: page.total,
             pager,
+            export_url,
             first,
             last,
             notices,
@@ -163,6 +175,7 @@ pub struct MeasureLine {
 pub struct DetailPage {
     pub ctx: Ctx,
     pub e: Evaluation,
+    pub patient_url: String,
     pub iso: String,
     pub when: String,
     pub stored_iso: String,
@@ -174,6 +187,22 @@ pub struct DetailPage {
     pub extras: Extras,
     pub can_discard: bool,
     pub admin: bool,
+    /// A DBS trial's session id and stimulation setting.
+    pub dbs: Option<(i64, String)>,
+}
+
+/// A stimulation setting in words.
+pub fn setting_text(t: &bioglove_wire::dbs::StimulationTrial) -> String {
+    format!(
+        "{} side, track {}, depth {:+.1} mm, contact {}, {:.1} mA, {:.0} µs, {:.0} Hz",
+        t.side.as_str(),
+        t.electrode_track,
+        t.depth_mm,
+        t.contact,
+        t.amplitude_ma,
+        t.pulse_width_us,
+        t.frequency_hz
+    )
 }
 
 impl DetailPage {
@@ -195,6 +224,7 @@ impl DetailPage {
             })
             .collect();
         DetailPage {
+            patient_url: crate::web::routes::patients::url(e.institution_id, &e.patient_id),
             iso: views::iso_utc(e.recorded_at),
             when: views::display_utc(e.recorded_at),
             stored_iso: views::iso_utc(e.created_at),
@@ -208,6 +238,7 @@ impl DetailPage {
             extras,
             can_discard: !e.discarded && (me.is_admin || e.user_id == me.id),
             admin: me.is_admin,
+            dbs: None,
             ctx,
             e,
         }
