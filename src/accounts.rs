@@ -128,18 +128,30 @@ impl NewAccount {
     }
 }
 
-/// The new password: asked twice on a terminal, else the first line of standard input.
-pub fn read_password() -> anyhow::Result<String> {
+impl NewAccount {
+    /// Whose password it is, for the password rules.
+    pub fn owner(&self) -> crate::password::policy::Owner<'_> {
+        crate::password::policy::Owner {
+            username: &self.username,
+            first_name: &self.first_name,
+            last_name: &self.last_name,
+        }
+    }
+}
+
+/// The new password for `owner`: asked twice on a terminal, else the first line of standard
+/// input.
+pub fn read_password(owner: crate::password::policy::Owner<'_>) -> anyhow::Result<String> {
     if std::io::stdin().is_terminal() {
         let a = rpassword::prompt_password("Password: ")?;
         let b = rpassword::prompt_password("Repeat password: ")?;
-        forms::new_password(&a, &b).map_err(anyhow::Error::msg)?;
+        forms::new_password(&a, &b, owner).map_err(anyhow::Error::msg)?;
         Ok(a)
     } else {
         let mut line = String::new();
         std::io::stdin().lock().read_line(&mut line)?;
         let pw = line.trim_end_matches(['\n', '\r']).to_owned();
-        forms::new_password(&pw, &pw).map_err(anyhow::Error::msg)?;
+        forms::new_password(&pw, &pw, owner).map_err(anyhow::Error::msg)?;
         Ok(pw)
     }
 }

@@ -1,11 +1,14 @@
 //! Command line: `bioglove <command>`, and the arguments of the web platform's commands.
 use anyhow::Context as _;
 use bioglove::config::{
-    DEFAULT_API_TOKEN_HOURS, DEFAULT_BIND, DEFAULT_DATABASE_URL, DEFAULT_ONE_TIME_PASSWORD_HOURS,
-    DEFAULT_SESSION_IDLE_HOURS, HOURS, Settings,
+    CONNECTIONS, DEFAULT_API_TOKEN_HOURS, DEFAULT_BIND, DEFAULT_DATABASE_URL,
+    DEFAULT_HEADER_READ_TIMEOUT_S, DEFAULT_IDLE_TIMEOUT_S, DEFAULT_MAX_CONNECTIONS,
+    DEFAULT_ONE_TIME_PASSWORD_HOURS, DEFAULT_REQUEST_TIMEOUT_S, DEFAULT_SESSION_IDLE_HOURS,
+    DEFAULT_SESSION_MAX_HOURS, HOURS, Settings, TIMEOUT_S,
 };
 use clap::{Args, Parser, Subcommand};
 use std::net::SocketAddr;
+use std::time::Duration;
 
 /// BioGlove: wrist range-of-motion evaluations from a two-IMU glove.
 #[derive(Debug, Parser)]
@@ -54,6 +57,8 @@ enum BenchCommand {
     Table(BenchTableArgs),
     /// REST API: evaluations with raw logs uploaded by concurrent clients, per second and p50/p99.
     Upload(bioglove::bench::upload::BenchUploadArgs),
+    /// Sign-in latency p50/p99 on a quiet server and during a flood of "Create account".
+    SigninFlood(bioglove::bench::signin_flood::BenchSigninFloodArgs),
 }
 
 /// Parses the command line and runs the chosen command.
@@ -75,7 +80,7 @@ pub fn run() -> anyhow::Result<()> {
         } => {
             // Wrong names are reported before the password is asked for.
             let account = a.account()?;
-            let password = bioglove::accounts::read_password()?;
+            let password = bioglove::accounts::read_password(account.owner())?;
             block_on(account.create(&a.db.database_url, &password))
         }
         Command::Bench {
@@ -88,6 +93,9 @@ pub fn run() -> anyhow::Result<()> {
         Command::Bench {
             which: BenchCommand::Upload(args),
         } => block_on(bioglove::bench::upload::run(args)),
+        Command::Bench {
+            which: BenchCommand::SigninFlood(args),
+        } => block_on(bioglove::bench::signin_flood::run(args)),
         Command::Bench {
             which: BenchCommand::Broad(args),
         } => bioglove_tools::bench_broad::run(&args),
@@ -136,6 +144,22 @@ pub struct ServeArgs {
     /// Hours of inactivity after which a session ends.
     #[arg(long, env = "BIOGLOVE_SESSION_IDLE_HOURS", default_value_t = DEFAULT_SESSION_IDLE_HOURS, value_parser = clap::value_parser!(i64).range(HOURS))]
     pub session_idle_hours: i64,
+    /// Hours after sign-in at which a session ends however active it is (an evaluation in
+    /// progress keeps its data; the page asks to sign in again).
+    #[arg(long, env = "BIOGLOVE_SESSION_MAX_HOURS", default_value_t = DEFAULT_SESSION_MAX_HOURS, value_parser = clap::value_parser!(i64).range(HOURS))]
+    pub session_max_hours: i64,
+    /// Seconds a client has to send a request's headers.
+    #[arg(long, env = "BIOGLOVE_HEADER_READ_TIMEOUT_S", default_value_t = DEFAULT_HEADER_READ_TIMEOUT_S, value_parser = clap::value_parser!(u64).range(TIMEOUT_S))]
+    pub header_read_timeout_s: u64,
+    /// Seconds a connection may stay silent (no request in progress) before it is closed.
+    #[arg(long, env = "BIOGLOVE_IDLE_TIMEOUT_S", default_value_t = DEFAULT_IDLE_TIMEOUT_S, value_parser = clap::value_parser!(u64).range(TIMEOUT_S))]
+    pub idle_timeout_s: u64,
+    /// Longest handling of one request, its body included, in seconds (then 408).
+    #[arg(long, env = "BIOGLOVE_REQUEST_TIMEOUT_S", default_value_t = DEFAULT_REQUEST_TIMEOUT_S, value_parser = clap::value_parser!(u64).range(TIMEOUT_S))]
+    pub request_timeout_s: u64,
+    /// Connections served at once; more wait to be accepted.
+    #[arg(long, env = "BIOGLOVE_MAX_CONNECTIONS", default_value_t = DEFAULT_MAX_CONNECTIONS, value_parser = clap::value_parser!(u64).range(CONNECTIONS))]
+    pub max_connections: u64,
     /// Hours for which a one-time password from an administrator's reset can sign in.
     #[arg(long, env = "BIOGLOVE_ONE_TIME_PASSWORD_HOURS", default_value_t = DEFAULT_ONE_TIME_PASSWORD_HOURS, value_parser = clap::value_parser!(i64).range(HOURS))]
     pub one_time_password_hours: i64,
@@ -155,6 +179,11 @@ impl ServeArgs {
             secure_cookies: self.secure_cookies,
             trust_proxy: self.trust_proxy,
             session_idle_hours: self.session_idle_hours,
+            session_max_hours: self.session_max_hours,
+            header_read_timeout: Duration::from_secs(self.header_read_timeout_s),
+            idle_timeout: Duration::from_secs(self.idle_timeout_s),
+            request_timeout: Duration::from_secs(self.request_timeout_s),
+            max_connections: usize::try_from(self.max_connections).unwrap_or(usize::MAX),
             one_time_password_hours: self.one_time_password_hours,
             api_token_hours: self.api_token_hours,
             ..Settings::new(self.bind, self.db.database_url.clone())

@@ -1,5 +1,5 @@
-//! A small HTTP/1 client that uses the pages like a browser: it keeps the session cookie and the
-//! latest CSRF token, and posts forms with it. The table benchmark and the web tests drive the
+//! A small HTTP/1 client that uses the pages like a browser: it keeps the session cookie, the
+//! signed CSRF cookie of anonymous forms and the latest CSRF token, and posts forms with it. The table benchmark and the web tests drive the
 //! server with it.
 
 use anyhow::Context as _;
@@ -55,6 +55,8 @@ pub struct Client {
     http: HyperClient<HttpConnector, Full<Bytes>>,
     /// The session cookie (`name=value`), once the server set one.
     pub cookie: Option<String>,
+    /// The CSRF cookie of forms shown without a session (`name=value`).
+    pub csrf_cookie: Option<String>,
     /// The CSRF token of the latest page that had one.
     pub csrf: Option<String>,
 }
@@ -66,6 +68,7 @@ impl Client {
             base: base.to_owned(),
             http: HyperClient::builder(TokioExecutor::new()).build_http(),
             cookie: None,
+            csrf_cookie: None,
             csrf: None,
         }
     }
@@ -81,8 +84,12 @@ impl Client {
         let mut b = axum::http::Request::builder()
             .method(method)
             .uri(format!("{}{path}", self.base));
-        if let Some(c) = &self.cookie {
-            b = b.header("cookie", c);
+        let cookies: Vec<&str> = [&self.cookie, &self.csrf_cookie]
+            .into_iter()
+            .filter_map(|c| c.as_deref())
+            .collect();
+        if !cookies.is_empty() {
+            b = b.header("cookie", cookies.join("; "));
         }
         for (k, v) in headers {
             b = b.header(*k, *v);
@@ -103,11 +110,16 @@ impl Client {
         for sc in headers.get_all("set-cookie") {
             let sc = sc.to_str().unwrap_or_default();
             let pair = sc.split(';').next().unwrap_or_default();
+            let jar = if pair.starts_with(crate::web::auth::csrf::CSRF_COOKIE) {
+                &mut self.csrf_cookie
+            } else {
+                &mut self.cookie
+            };
             // An expired or emptied cookie is the server ending the session.
             if sc.contains("Max-Age=0") || pair.ends_with('=') {
-                self.cookie = None;
+                *jar = None;
             } else {
-                self.cookie = Some(pair.to_owned());
+                *jar = Some(pair.to_owned());
             }
         }
         let bytes = resp.into_body().collect().await?.to_bytes();

@@ -5,7 +5,7 @@
 use super::error::ApiError;
 use crate::db::{now_ms, tokens, users};
 use crate::web::auth::csrf::CSRF;
-use crate::web::auth::session::{EPOCH, USER_ID};
+use crate::web::auth::session::{EPOCH, USER_ID, within_lifetime};
 use crate::web::state::AppState;
 use axum::extract::FromRequestParts;
 use axum::http::request::Parts;
@@ -90,6 +90,9 @@ async fn by_session(parts: &Parts, state: &AppState) -> Result<ApiUser, ApiError
     else {
         return Err(unauthenticated());
     };
+    if !within_lifetime(&session, state.settings.session_max_hours).await {
+        return Err(unauthenticated());
+    }
     let epoch = session
         .get::<i64>(EPOCH)
         .await

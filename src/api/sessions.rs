@@ -1,14 +1,14 @@
 //! `POST /api/v1/sessions` (sign in for a bearer token) and `DELETE /api/v1/sessions/current`.
 //!
-//! Sign-in takes the page's path through throttling and the audit trail (`web::throttle`,
-//! `db::audit`), but answers the thesis app's distinct cases (SPEC §6) as distinct problems.
+//! Sign-in is the page's check (`web::auth::sign_in`: throttling, the password, the audit trail),
+//! answered with the thesis app's distinct cases as distinct problems.
 
 use super::JsonBody;
 use super::auth::{ApiUser, Credential};
 use super::error::{ApiError, ApiResult};
 use crate::db::audit::{self, Action, Actor};
-use crate::db::{now_ms, tokens, users};
-use crate::web::auth::throttle;
+use crate::db::{tokens, users};
+use crate::web::auth::sign_in::{self, Outcome, Via};
 use crate::web::client_ip::ClientIp;
 use crate::web::state::AppState;
 use axum::Json;
@@ -49,86 +49,43 @@ pub async fn sign_in(
     if !missing.is_empty() {
         return Err(ApiError::validation(missing));
     }
-    // No account has such a name or password (see the sign-in page): refused like the page.
-    if typed.chars().count() > 100 {
-        return Err(ApiError::new(
-            ProblemKind::UnknownUser,
-            "No account has this username.",
-        ));
-    }
-    if req.password.chars().count() > 1024 {
-        return Err(ApiError::new(
-            ProblemKind::WrongPassword,
-            "The password is not the account's.",
-        ));
-    }
-    let key = users::username_key(&typed);
-    let anon = Actor {
-        user_id: None,
-        name: typed.clone(),
-        ip: ip.clone(),
+    let user = match sign_in::check(&state, &typed, &req.password, &ip, Via::Api).await? {
+        Outcome::SignedIn(u) => u,
+        Outcome::Throttled(refused) => {
+            return Err(ApiError::new(
+                ProblemKind::TooManyRequests,
+                refused.message("failed sign-in attempts"),
+            )
+            .with_header(
+                header::RETRY_AFTER,
+                HeaderValue::from(refused.retry_after_s),
+            ));
+        }
+        Outcome::UnknownUser => {
+            return Err(ApiError::new(
+                ProblemKind::UnknownUser,
+                format!("No account has the username {typed:?}."),
+            ));
+        }
+        Outcome::WrongPassword => {
+            return Err(ApiError::new(
+                ProblemKind::WrongPassword,
+                "The password is not the account's. Check it and try again.",
+            ));
+        }
+        Outcome::Inactive => {
+            return Err(ApiError::new(
+                ProblemKind::AccountDisabled,
+                "This account is disabled or not yet activated: an administrator has to activate it.",
+            ));
+        }
+        Outcome::OneTimePasswordExpired => {
+            return Err(ApiError::new(
+                ProblemKind::Forbidden,
+                "This one-time password has expired. Ask your administrator for a new one.",
+            ));
+        }
     };
-    // The page's locks and counts: one attempt at a time per account and address.
-    let _attempt = state.sign_in_locks.lock(&key, &ip).await;
-    if throttle::is_throttled(&state.db, &state.settings, &key, &ip).await? {
-        audit::record(&state.db, &anon, Action::SignInThrottled, &key, "API").await?;
-        return Err(ApiError::new(
-            ProblemKind::TooManyRequests,
-            throttle::message(&state.settings, "failed sign-in attempts"),
-        )
-        .with_header(
-            header::RETRY_AFTER,
-            HeaderValue::from(state.settings.throttle_window_s),
-        ));
-    }
-    let user = users::find_by_username(&state.db, &typed).await?;
-    let ok = state
-        .passwords
-        .verify(
-            &req.password,
-            user.as_ref().map(|u| u.password_hash.as_str()),
-        )
-        .await;
-    let Some(user) = user else {
-        audit::record(&state.db, &anon, Action::SignInFailed, &key, "API").await?;
-        return Err(ApiError::new(
-            ProblemKind::UnknownUser,
-            format!("No account has the username {typed:?}."),
-        ));
-    };
-    if !ok {
-        audit::record(&state.db, &anon, Action::SignInFailed, &key, "API").await?;
-        return Err(ApiError::new(
-            ProblemKind::WrongPassword,
-            "The password is not the account's. Check it and try again.",
-        ));
-    }
-    let actor = Actor {
-        user_id: Some(user.id),
-        name: user.username.clone(),
-        ip: ip.clone(),
-    };
-    if !user.is_active {
-        audit::record(&state.db, &actor, Action::SignInInactive, &key, "API").await?;
-        return Err(ApiError::new(
-            ProblemKind::AccountDisabled,
-            "This account is disabled or not yet activated: an administrator has to activate it.",
-        ));
-    }
-    if user.one_time_password_expired(state.settings.one_time_password_hours, now_ms()) {
-        audit::record(
-            &state.db,
-            &actor,
-            Action::SignInFailed,
-            &key,
-            "API, one-time password expired",
-        )
-        .await?;
-        return Err(ApiError::new(
-            ProblemKind::Forbidden,
-            "This one-time password has expired. Ask your administrator for a new one.",
-        ));
-    }
     if user.must_change_password {
         return Err(ApiError::new(
             ProblemKind::Forbidden,
@@ -150,7 +107,7 @@ pub async fn sign_in(
         },
     )
     .await?;
-    audit::record(&state.db, &actor, Action::SignIn, &key, "API token").await?;
+    sign_in::record_sign_in(&state, &user, &ip, "API token").await?;
     let body = SignInResponse {
         token,
         expires_at: crate::web::views::iso_utc(expires_at),

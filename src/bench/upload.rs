@@ -106,7 +106,7 @@ async fn send(http: &Http, req: hyper::Request<Full<Bytes>>) -> anyhow::Result<(
     Ok((status, body))
 }
 
-fn percentile(sorted_ms: &[f64], p: f64) -> f64 {
+pub(crate) fn percentile(sorted_ms: &[f64], p: f64) -> f64 {
     if sorted_ms.is_empty() {
         return f64::NAN;
     }

@@ -2,7 +2,7 @@
 //!
 //! The product only ever inserts and reads; triggers in both schemas reject `UPDATE` and `DELETE`.
 
-use super::{Bind, Db, Where, like_pattern, now_ms};
+use super::{Bind, Db, Where, like_pattern, now_ms, storable};
 use sqlx::FromRow;
 
 /// What happened. Stored as its [`Action::as_str`] name.
@@ -42,11 +42,13 @@ pub enum Action {
     EvaluationDeleted,
     /// Raw log downloaded.
     RawLogDownloaded,
+    /// An administrator cleared the throttling of an account or an address.
+    ThrottleCleared,
 }
 
 impl Action {
     /// Every action, for the filter menu.
-    pub const ALL: [Action; 17] = [
+    pub const ALL: [Action; 18] = [
         Action::SignIn,
         Action::SignInFailed,
         Action::SignInInactive,
@@ -64,6 +66,7 @@ impl Action {
         Action::EvaluationRevalidated,
         Action::EvaluationDeleted,
         Action::RawLogDownloaded,
+        Action::ThrottleCleared,
     ];
 
     /// The stored name.
@@ -86,6 +89,7 @@ impl Action {
             Action::EvaluationRevalidated => "evaluation_revalidated",
             Action::EvaluationDeleted => "evaluation_deleted",
             Action::RawLogDownloaded => "raw_log_downloaded",
+            Action::ThrottleCleared => "throttle_cleared",
         }
     }
 
@@ -120,10 +124,10 @@ pub async fn record(
     )
     .bind(now_ms())
     .bind(actor.user_id)
-    .bind(&actor.name)
+    .bind(storable(&actor.name).into_owned())
     .bind(action.as_str())
-    .bind(target)
-    .bind(detail)
+    .bind(storable(target).into_owned())
+    .bind(storable(detail).into_owned())
     .bind(&actor.ip)
     .bind(network_of(&actor.ip))
     .execute(db.pool())
@@ -189,27 +193,6 @@ pub async fn list(
     .await
 }
 
-/// Wrong passwords given for `username` since `since_ms` (failed sign-ins and refused password
-/// changes), not counting those before the account's last successful sign-in.
-pub async fn recent_failures_for_account(
-    db: &Db,
-    username: &str,
-    since_ms: i64,
-) -> Result<i64, sqlx::Error> {
-    let (n,): (i64,) = sqlx::query_as(
-        "SELECT COUNT(*) FROM audit_log WHERE action IN ($1, $5) AND target = $2 AND at >= $3 \
-         AND at > COALESCE((SELECT MAX(s.at) FROM audit_log s WHERE s.action = $4 AND s.target = $2), 0)",
-    )
-    .bind(Action::SignInFailed.as_str())
-    .bind(username)
-    .bind(since_ms)
-    .bind(Action::SignIn.as_str())
-    .bind(Action::PasswordChangeFailed.as_str())
-    .fetch_one(db.pool())
-    .await?;
-    Ok(n)
-}
-
 /// The network an address is throttled as: an IPv6 address's /64 (one customer's allocation),
 /// an IPv4 address itself (IPv4-mapped IPv6 addresses count as IPv4); other text as is.
 pub fn network_of(ip: &str) -> String {
@@ -224,24 +207,6 @@ pub fn network_of(ip: &str) -> String {
         Ok(addr) => addr.to_string(),
         Err(_) => ip.to_owned(),
     }
-}
-
-/// Failed sign-ins from the network of address `ip` (see [`network_of`]) since `since_ms`.
-pub async fn recent_failures_for_ip(db: &Db, ip: &str, since_ms: i64) -> Result<i64, sqlx::Error> {
-    let (n,): (i64,) = sqlx::query_as(
-        "SELECT COUNT(*) FROM audit_log WHERE action = $1 AND net = $2 AND at >= $3",
-    )
-    .bind(Action::SignInFailed.as_str())
-    .bind(network_of(ip))
-    .bind(since_ms)
-    .fetch_one(db.pool())
-    .await?;
-    Ok(n)
-}
-
-/// Entry timestamps are milliseconds; this is a convenience for callers computing windows.
-pub fn window_start(window_ms: i64) -> i64 {
-    now_ms() - window_ms
 }
 
 #[cfg(test)]

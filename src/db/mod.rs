@@ -11,7 +11,9 @@ pub mod evaluations;
 pub mod institutions;
 pub mod preferences;
 pub mod raw_logs;
+pub mod secrets;
 pub mod sessions;
+pub mod throttle;
 pub mod tokens;
 pub mod uploads;
 pub mod users;
@@ -255,11 +257,25 @@ where
     Ok((rows, total))
 }
 
-/// `%text%` for a case-insensitive `LIKE … ESCAPE '\'`, with the wildcards of `text` escaped.
+/// What a NUL character is stored as: PostgreSQL text cannot hold one, and SQLite's `LIKE` ends
+/// a pattern at one (so a filter with a NUL matched every row).
+pub(crate) const NUL_STORED_AS: char = '\u{FFFD}';
+
+/// Text to store, with each NUL as [`NUL_STORED_AS`] (see there).
+pub(crate) fn storable(text: &str) -> std::borrow::Cow<'_, str> {
+    if text.contains('\0') {
+        text.replace('\0', &NUL_STORED_AS.to_string()).into()
+    } else {
+        text.into()
+    }
+}
+
+/// `%text%` for a case-insensitive `LIKE … ESCAPE '\'`, with the wildcards of `text` escaped
+/// and a NUL looked for as it is stored ([`storable`]).
 pub(crate) fn like_pattern(text: &str) -> String {
     let mut out = String::with_capacity(text.len() + 2);
     out.push('%');
-    for ch in text.to_lowercase().chars() {
+    for ch in storable(text).to_lowercase().chars() {
         if matches!(ch, '%' | '_' | '\\') {
             out.push('\\');
         }
@@ -276,6 +292,7 @@ mod tests {
     #[test]
     fn like_pattern_escapes_wildcards_and_lowercases() {
         assert_eq!(like_pattern("A%b_c\\"), "%a\\%b\\_c\\\\%");
+        assert_eq!(like_pattern("a\0"), "%a\u{FFFD}%");
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! What every page template needs: who is signed in (for the navigation), the CSRF token, the
 //! pending message.
 
-use super::auth::csrf::csrf_token;
+use super::auth::csrf::{CookieToken, csrf_token};
 use super::auth::session::{CurrentUser, session_of};
 use super::error::AppError;
 use super::flash::{Flash, MessageArea, take_flash};
@@ -59,7 +59,9 @@ impl<S: Send + Sync> FromRequestParts<S> for Ctx {
     type Rejection = AppError;
     async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, Self::Rejection> {
         let session = session_of(&parts.extensions)?;
-        let csrf = csrf_token(&session).await?;
+        let signed_in = parts.extensions.get::<CurrentUser>().is_some();
+        let cookie = parts.extensions.get::<CookieToken>();
+        let csrf = csrf_token(&session, signed_in, cookie).await?;
         let flash = take_flash(&session).await?;
         let user = parts.extensions.get::<CurrentUser>().map(|u| NavUser {
             name: u.0.full_name(),

@@ -44,16 +44,13 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequestParts<S> for Query<T> {
 /// Longest accepted value of a free-text field, in characters.
 pub const MAX_NAME_CHARS: usize = 100;
 /// Password length bounds, in characters.
-pub const PASSWORD_CHARS: std::ops::RangeInclusive<usize> = 10..=128;
+pub use crate::password::policy::LENGTH as PASSWORD_CHARS;
 
-/// Control characters, and the invisible format characters that reorder or hide text (bidi
-/// overrides and isolates, zero-width characters): a name with them can show in the users table
-/// as a different name.
+/// Controls, format characters (bidi overrides and isolates, zero-width characters), line and
+/// paragraph separators and the default-ignorable code points: a name with them can show in the
+/// users table as a different name (the whole class, see `bioglove_wire::text`).
 fn has_control(s: &str) -> bool {
-    s.chars().any(|c| {
-        c.is_control()
-            || matches!(c, '\u{061C}' | '\u{200B}'..='\u{200F}' | '\u{202A}'..='\u{202E}' | '\u{2060}'..='\u{206F}' | '\u{FEFF}')
-    })
+    bioglove_wire::text::first_hidden(s).is_some()
 }
 
 /// A username: 3 to 40 characters, letters, digits, `.`, `_`, `-`.
@@ -96,16 +93,13 @@ pub fn name(raw: &str, field: &str) -> Result<String, String> {
     Ok(s.to_owned())
 }
 
-/// A new password and its confirmation.
-pub fn new_password(password: &str, confirm: &str) -> Result<(), String> {
-    let n = password.chars().count();
-    if !PASSWORD_CHARS.contains(&n) {
-        return Err(format!(
-            "The password must have {} to {} characters.",
-            PASSWORD_CHARS.start(),
-            PASSWORD_CHARS.end()
-        ));
-    }
+/// A new password for `owner` (see [`crate::password::policy`]) and its confirmation.
+pub fn new_password(
+    password: &str,
+    confirm: &str,
+    owner: crate::password::policy::Owner<'_>,
+) -> Result<(), String> {
+    crate::password::policy::check(password, owner)?;
     if password != confirm {
         return Err("The passwords do not match.".into());
     }
@@ -151,10 +145,14 @@ mod tests {
         assert!(name("a\u{0}b", "last name").is_err());
         assert!(name("Ana\u{202E}avlis", "last name").is_err());
         assert!(name("Ana\u{200B}", "last name").is_err());
+        for hidden in ['\u{AD}', '\u{34F}', '\u{2028}', '\u{FFF9}', '\u{E0041}'] {
+            assert!(name(&format!("Ana{hidden}Costa"), "last name").is_err(), "U+{:04X}", u32::from(hidden));
+        }
         assert_eq!(name("São João", "last name").unwrap(), "São João");
-        assert!(new_password("short", "short").is_err());
-        assert!(new_password("long enough pw", "long enough px").is_err());
-        assert!(new_password("long enough pw", "long enough pw").is_ok());
+        let o = crate::password::policy::Owner::default();
+        assert!(new_password("short", "short", o).is_err());
+        assert!(new_password("long enough pw", "long enough px", o).is_err());
+        assert!(new_password("long enough pw", "long enough pw", o).is_ok());
         assert_eq!(id("12"), Some(12));
         assert_eq!(id("-1"), None);
         assert_eq!(id("1; DROP TABLE users"), None);

@@ -12,6 +12,7 @@ pub mod forms;
 pub mod htmx;
 pub mod routes;
 pub mod security_headers;
+pub mod server;
 pub mod startup;
 pub mod state;
 pub mod views;

@@ -9,7 +9,6 @@ use crate::db::{Db, users};
 use crate::password::Passwords;
 use axum::Router;
 use axum::http::Request;
-use std::net::SocketAddr;
 use tokio::net::TcpListener;
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
 use tower_http::trace::TraceLayer;
@@ -25,6 +24,7 @@ pub struct Application {
     listener: TcpListener,
     router: Router,
     db: Db,
+    edge: super::server::Edge,
 }
 
 /// The complete router with all middleware, for `state`.
@@ -44,9 +44,12 @@ pub fn router(state: AppState) -> Router {
     let api = crate::api::router().layer(sessions.clone());
     // Layers run outside-in from the last one: session, user, CSRF.
     let pages = super::routes::router()
-        .layer(axum::middleware::from_fn(csrf::verify_csrf))
         .layer(axum::middleware::from_fn_with_state(
-            state.db.clone(),
+            state.clone(),
+            csrf::verify_csrf,
+        ))
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
             session::load_user,
         ))
         .layer(sessions);
@@ -61,6 +64,10 @@ pub fn router(state: AppState) -> Router {
             axum::routing::any(crate::api::no_such_endpoint),
         )
         .merge(pages)
+        .layer(axum::middleware::from_fn_with_state(
+            state.settings.request_timeout,
+            super::server::request_timeout,
+        ))
         .layer(axum::middleware::from_fn(error::render_errors))
         .layer(axum::middleware::from_fn_with_state(
             state.clone(),
@@ -130,12 +137,20 @@ impl Application {
         let passwords = Passwords::new(settings.argon2_memory_kib)?;
         let listener = TcpListener::bind(settings.bind).await?;
         let port = listener.local_addr()?.port();
-        let state = AppState::new(db.clone(), settings, passwords);
+        let edge = super::server::Edge {
+            header_read_timeout: settings.header_read_timeout,
+            idle_timeout: settings.idle_timeout,
+            max_connections: settings.max_connections,
+            secure_cookies: settings.secure_cookies,
+        };
+        let csrf_key = crate::db::secrets::get_or_create(&db, csrf::KEY_NAME).await?;
+        let state = AppState::new(db.clone(), settings, passwords, csrf_key);
         Ok(Application {
             port,
             listener,
             router: router(state),
             db,
+            edge,
         })
     }
 
@@ -164,17 +179,17 @@ impl Application {
                 if let Err(e) = crate::db::tokens::delete_expired(&db).await {
                     tracing::warn!(error = %e, "deleting expired API tokens failed");
                 }
+                // A day is far past every throttling window and back-off delay.
+                if let Err(e) = crate::db::throttle::delete_stale(&db, 86_400_000).await {
+                    tracing::warn!(error = %e, "deleting old throttling counts failed");
+                }
             }
         });
-        let app = self
-            .router
-            .into_make_service_with_connect_info::<SocketAddr>();
+        let edge = self.edge;
         let served = if graceful {
-            axum::serve(self.listener, app)
-                .with_graceful_shutdown(shutdown_signal())
-                .await
+            super::server::serve(self.listener, self.router, edge, shutdown_signal()).await
         } else {
-            axum::serve(self.listener, app).await
+            super::server::serve(self.listener, self.router, edge, std::future::pending()).await
         };
         cleanup.abort();
         served

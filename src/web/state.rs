@@ -1,6 +1,5 @@
 //! The state every handler gets.
 
-use super::auth::throttle::SignInLocks;
 use crate::config::Settings;
 use crate::db::Db;
 use crate::password::Passwords;
@@ -15,18 +14,18 @@ pub struct AppState {
     pub settings: Arc<Settings>,
     /// Password hashing.
     pub passwords: Passwords,
-    /// One sign-in attempt at a time per account and per client address.
-    pub sign_in_locks: Arc<SignInLocks>,
+    /// Key of the signed CSRF cookie (shared by the app servers, see `web::auth::csrf`).
+    pub csrf_key: Arc<String>,
 }
 
 impl AppState {
     /// State over an opened database.
-    pub fn new(db: Db, settings: Settings, passwords: Passwords) -> AppState {
+    pub fn new(db: Db, settings: Settings, passwords: Passwords, csrf_key: String) -> AppState {
         AppState {
             db,
             settings: Arc::new(settings),
             passwords,
-            sign_in_locks: Arc::new(SignInLocks::default()),
+            csrf_key: Arc::new(csrf_key),
         }
     }
 }

@@ -27,6 +27,22 @@ pub fn display_utc(ms: i64) -> String {
     }
 }
 
+/// Text from users as it is shown to others: each control, bidi, separator or invisible character
+/// (see `bioglove_wire::text::is_hidden`) becomes a visible mark such as `⟨U+202E⟩`, so that an
+/// entry cannot read as another one (the stored text stays as typed).
+pub fn visible(s: &str) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        if bioglove_wire::text::is_hidden(c) {
+            let _ = write!(out, "⟨U+{:04X}⟩", u32::from(c));
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
 /// An angle or percentage with one decimal, or a dash when it was not measured.
 pub fn measure(v: Option<f64>) -> String {
     match v {

@@ -23,6 +23,8 @@ pub struct TestApp {
     pub base: String,
     pub db: Db,
     pub engine: Engine,
+    /// The database URL (for a second server on the same database).
+    pub url: String,
     sqlite_file: Option<PathBuf>,
     pg: Option<(String, String)>,
     server: tokio::task::JoinHandle<()>,
@@ -102,10 +104,27 @@ impl TestApp {
             base,
             db,
             engine,
+            url,
             sqlite_file,
             pg,
             server,
         })
+    }
+
+    /// Another app server on the same database, as a deployment with several would run (its
+    /// own process state, the database's shared): its base URL. It stops with the test.
+    pub async fn another_server(&self, adjust: impl FnOnce(&mut Settings)) -> String {
+        let mut settings = test_settings(&self.url);
+        adjust(&mut settings);
+        let db = Db::connect_with(&self.url, 5).await.expect("open the database");
+        let app = Application::build_with_db(settings, db)
+            .await
+            .expect("build the second app");
+        let base = format!("http://127.0.0.1:{}", app.port());
+        tokio::spawn(async move {
+            let _ = app.run_until_stopped(false).await;
+        });
+        base
     }
 
     /// A client without cookies.

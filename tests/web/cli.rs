@@ -67,7 +67,27 @@ async fn institution_and_user_commands_create_a_working_admin() {
         Some("short\n"),
     );
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("10 to 128 characters"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("12 to 128 characters"));
+    // A common password, and the account's own name, are refused too (nothing is created).
+    for (pw, says) in [
+        ("password1234\n", "most common passwords"),
+        ("Short.PW2026\n", "not be your username"),
+    ] {
+        let out = bioglove(
+            &[
+                "user",
+                "create",
+                "--username",
+                "short.pw",
+                "--institution",
+                "Hospital Z",
+            ],
+            &url,
+            Some(pw),
+        );
+        assert!(!out.status.success());
+        assert!(String::from_utf8_lossy(&out.stderr).contains(says), "{pw:?}");
+    }
     let out = bioglove(
         &[
             "user",

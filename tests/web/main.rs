@@ -10,6 +10,8 @@ mod authorization;
 mod browser;
 mod cli;
 mod csrf;
+mod display;
+mod edge;
 mod input;
 mod security;
 mod throttling;

@@ -20,13 +20,34 @@ async fn pages_carry_security_headers_and_safe_cookies(app: &TestApp) {
         r.header("strict-transport-security").is_none(),
         "no HSTS without TLS"
     );
-    let cookie = r.header("set-cookie").unwrap();
+    // An anonymous visit gets only the signed CSRF cookie, no session.
+    let cookies: Vec<&str> = r
+        .headers
+        .get_all("set-cookie")
+        .iter()
+        .map(|v| v.to_str().unwrap())
+        .collect();
+    assert_eq!(cookies.len(), 1, "{cookies:?}");
+    let cookie = cookies[0];
     assert!(
-        cookie.starts_with("bioglove_session=")
+        cookie.starts_with("bioglove_csrf=")
             && cookie.contains("HttpOnly")
             && cookie.contains("SameSite=Lax")
     );
     assert!(!cookie.contains("Secure"));
+    // A signed-in session's cookie has the same flags.
+    Fixture::seed(&app.db).await;
+    let mut signed = app.client();
+    signed.get("/sign-in").await;
+    let r = signed
+        .post("/sign-in", &[("username", "a1"), ("password", PW)])
+        .await;
+    let session_cookie = r.header("set-cookie").unwrap();
+    assert!(
+        session_cookie.starts_with("bioglove_session=")
+            && session_cookie.contains("HttpOnly")
+            && session_cookie.contains("SameSite=Lax")
+    );
     // No inline scripts: every <script> has a src.
     assert_eq!(r.count("<script"), r.count("<script src="));
     let js = c.get("/static/js/app.js").await;
@@ -69,10 +90,25 @@ async fn behind_tls_cookies_are_secure_and_hsts_is_sent() {
 }
 
 async fn signing_in_issues_a_new_session_id(app: &TestApp) {
+    use bioglove::db::sessions::DbSessionStore;
+    use tower_sessions::SessionStore as _;
+    use tower_sessions::session::{Id, Record};
     Fixture::seed(&app.db).await;
     let mut c = app.client();
     c.get("/sign-in").await;
-    let before = c.cookie.clone().expect("a session before signing in");
+    assert!(c.cookie.is_none(), "no session before signing in");
+    // Someone planted a session of theirs in the browser (session fixation).
+    let store = DbSessionStore::new(app.db.clone());
+    let mut data = std::collections::HashMap::new();
+    data.insert("planted".to_owned(), serde_json::json!(true));
+    let mut record = Record {
+        id: Id::default(),
+        data,
+        expiry_date: time::OffsetDateTime::now_utc() + time::Duration::hours(1),
+    };
+    store.create(&mut record).await.unwrap();
+    let before = format!("bioglove_session={}", record.id);
+    c.cookie = Some(before.clone());
     c.sign_in("a1", PW).await.assert_redirect("/");
     let after = c.cookie.clone().unwrap();
     assert_ne!(before, after, "the session id must change at sign-in");
@@ -221,4 +257,84 @@ async fn a_one_time_password_expires(app: &TestApp) {
 on_both_engines!(
     a_one_time_password_expires_both,
     a_one_time_password_expires
+);
+
+/// The outside test's 200 cookieless visits stored 200 session rows: now none until a session is
+/// needed (signing in), and the forms still work with the signed cookie.
+async fn an_anonymous_visit_stores_no_session(app: &TestApp) {
+    Fixture::seed(&app.db).await;
+    for path in ["/sign-in", "/register", "/forgot-password", "/sign-in?signed_out=1"] {
+        for _ in 0..5 {
+            assert_eq!(app.client().get(path).await.status, 200, "{path}");
+        }
+    }
+    let rows = |app: &TestApp| {
+        let pool = app.db.pool().clone();
+        async move {
+            let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM sessions")
+                .fetch_one(&pool)
+                .await
+                .unwrap();
+            n
+        }
+    };
+    assert_eq!(rows(app).await, 0);
+    // A wrong password is answered on the page without a session either.
+    let mut c = app.client();
+    assert_eq!(c.sign_in("a1", "not the password").await.status, 401);
+    assert_eq!(rows(app).await, 0);
+    // A forged cookie token is refused.
+    let mut forged = app.client();
+    forged.cookie = Some("bioglove_csrf=abc.def".into());
+    let r = forged
+        .post_raw("/sign-in", &[("csrf", "abc"), ("username", "a1"), ("password", PW)])
+        .await;
+    assert_eq!(r.status, 403);
+    c.sign_in("a1", PW).await.assert_redirect("/");
+    assert_eq!(rows(app).await, 1);
+}
+on_both_engines!(
+    an_anonymous_visit_stores_no_session_both,
+    an_anonymous_visit_stores_no_session
+);
+
+/// Sessions end 12 hours (the setting) after sign-in however active they are.
+async fn a_session_ends_at_its_absolute_lifetime(app: &TestApp) {
+    let f = Fixture::seed(&app.db).await;
+    let mut c = app.client();
+    c.sign_in("a1", PW).await.assert_redirect("/");
+    let signed_in_hours_ago = |hours: i64| {
+        let pool = app.db.pool().clone();
+        async move {
+            let (data,): (String,) =
+                sqlx::query_as("SELECT data FROM sessions WHERE user_id = $1")
+                    .bind(f.a1)
+                    .fetch_one(&pool)
+                    .await
+                    .unwrap();
+            let mut v: serde_json::Value = serde_json::from_str(&data).unwrap();
+            let at = bioglove::db::now_ms() - hours * 3_600_000;
+            v["signed_in_at"] = serde_json::json!(at);
+            sqlx::query("UPDATE sessions SET data = $1 WHERE user_id = $2")
+                .bind(v.to_string())
+                .bind(f.a1)
+                .execute(&pool)
+                .await
+                .unwrap();
+        }
+    };
+    signed_in_hours_ago(11).await;
+    assert_eq!(c.get("/evaluations").await.status, 200, "still within 12 h");
+    signed_in_hours_ago(12).await;
+    c.get("/evaluations").await.assert_redirect("/sign-in");
+    // The API does not take the old session either.
+    let r = c.get("/api/v1/preferences").await;
+    assert_eq!(r.status, 401);
+    // Signing in again starts a new lifetime.
+    c.sign_in("a1", PW).await.assert_redirect("/");
+    assert_eq!(c.get("/evaluations").await.status, 200);
+}
+on_both_engines!(
+    a_session_ends_at_its_absolute_lifetime_both,
+    a_session_ends_at_its_absolute_lifetime
 );

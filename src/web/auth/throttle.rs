@@ -1,133 +1,174 @@
-//! Sign-in throttling: the limits, and the locks that serialise the attempts of one account and
-//! of one client address.
+//! Throttling of password guesses (sign-in on the page and the API, the current password of a
+//! password change) and of account creation.
 //!
-//! Throttling counts earlier failures in the audit trail, then verifies the password, then records
-//! the outcome. Without a lock, attempts sent at the same moment all read the count before any of
-//! them is recorded, and each gets its guess: a burst of a hundred requests got a hundred guesses.
-//! Holding the account's and the address's lock from the count to the record closes that window
-//! (within one server process; the audit trail is shared, so several servers still count each
-//! other's recorded failures).
+//! Failed guesses slow the guesser without locking the owner out:
+//! - an account from one client network gets [`Settings::max_failures_per_pair`] wrong passwords
+//!   per window, then that network waits for the window to end;
+//! - a client network gets [`Settings::max_failures_per_ip`] wrong passwords (any accounts);
+//! - an account guessed [`Settings::max_failures_per_account`] times (from anywhere) is under
+//!   back-off: every network, the owner's new one too, gets one turn per delay (1 s doubling per
+//!   guess, at most [`Settings::account_backoff_max_s`]) and a network seen for the first time
+//!   waits one delay first. A stranger's guesses thus never keep the owner out for longer than
+//!   the longest delay, and guesses spread over many addresses come one per delay per address.
+//!
+//! Every attempt is counted *before* its password is checked, in the database (`db::throttle`,
+//! one atomic statement per counter), so a burst of simultaneous attempts, to one server or
+//! several on the same database, gets no more guesses than the limits; a right password then
+//! takes its count back.
 
 use crate::config::Settings;
-use crate::db::{Db, audit};
-use std::hash::{BuildHasher, RandomState};
-use tokio::sync::{Mutex, MutexGuard};
+use crate::db::audit::network_of;
+use crate::db::throttle::{self, Subject, Turn};
+use crate::db::Db;
 
-/// True when the account (its [`crate::db::users::username_key`]) or the client address has
-/// used up its wrong passwords for the window. Call it holding [`SignInLocks::lock`].
-pub async fn is_throttled(
+/// An attempt refused before its password was checked.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Refused {
+    /// Seconds until the same attempt can go ahead.
+    pub retry_after_s: i64,
+}
+
+impl Refused {
+    /// What a throttled user is told; `what` names the refused attempts ("failed sign-in
+    /// attempts").
+    pub fn message(&self, what: &str) -> String {
+        let s = self.retry_after_s;
+        let wait = if s < 120 {
+            format!("{s} seconds")
+        } else {
+            format!("{} minutes", (s + 59) / 60)
+        };
+        format!("Too many {what}. Wait {wait} and try again, or ask your administrator.")
+    }
+}
+
+/// An attempt that may check its password; report how it went with [`Attempt::succeeded`] or
+/// [`Attempt::failed`].
+#[derive(Debug)]
+#[must_use = "report the outcome of the attempt"]
+pub struct Attempt {
+    net: Subject,
+    pair: Subject,
+    account: Subject,
+}
+
+fn window_ms(s: &Settings) -> i64 {
+    s.throttle_window_s * 1000
+}
+
+/// The back-off delay of an account guessed `guesses` times (ms): none below the limit, then
+/// one second doubling per guess up to the longest delay.
+pub fn backoff_ms(s: &Settings, guesses: i64) -> Option<i64> {
+    let over = guesses - s.max_failures_per_account;
+    (over >= 0).then(|| {
+        let doubled = 1000_i64.saturating_mul(1 << over.min(30));
+        doubled.min(s.account_backoff_max_s * 1000)
+    })
+}
+
+/// Counts a guess on `account` (its [`crate::db::users::username_key`]) from `ip`, or refuses
+/// it when a limit is reached.
+pub async fn begin(
     db: &Db,
     s: &Settings,
     account: &str,
     ip: &str,
-) -> Result<bool, sqlx::Error> {
-    let since = audit::window_start(s.throttle_window_s * 1000);
-    Ok(
-        audit::recent_failures_for_account(db, account, since).await? >= s.max_failures_per_account
-            || audit::recent_failures_for_ip(db, ip, since).await? >= s.max_failures_per_ip,
-    )
-}
-
-/// What a throttled user is told; `what` names the refused attempts ("failed sign-in attempts").
-pub fn message(s: &Settings, what: &str) -> String {
-    let minutes = (s.throttle_window_s + 59) / 60;
-    format!("Too many {what}. Wait {minutes} minutes and try again, or ask your administrator.")
-}
-
-/// Number of lock stripes. Unrelated keys sharing a stripe only wait for each other's argon2
-/// check; sign-ins are rare enough for that not to matter.
-const STRIPES: usize = 64;
-
-/// A fixed set of locks that keys are spread over (bounded memory whatever keys arrive).
-#[derive(Debug)]
-pub struct SignInLocks {
-    stripes: Vec<Mutex<()>>,
-    hasher: RandomState,
-}
-
-impl Default for SignInLocks {
-    fn default() -> Self {
-        SignInLocks {
-            stripes: (0..STRIPES).map(|_| Mutex::new(())).collect(),
-            hasher: RandomState::new(),
+) -> Result<Result<Attempt, Refused>, sqlx::Error> {
+    let net = network_of(ip);
+    let window = window_ms(s);
+    let a = Attempt {
+        net: Subject::net(&net),
+        pair: Subject::pair(account, &net),
+        account: Subject::account(account),
+    };
+    let refused = |ms: i64| Refused {
+        retry_after_s: (ms + 999) / 1000,
+    };
+    if throttle::charge(db, &a.net, s.max_failures_per_ip, window)
+        .await?
+        .is_none()
+    {
+        let left = throttle::window_left_ms(db, &a.net, window).await?;
+        return Ok(Err(refused(left)));
+    }
+    if throttle::charge(db, &a.pair, s.max_failures_per_pair, window)
+        .await?
+        .is_none()
+    {
+        throttle::refund(db, &a.net).await?;
+        let left = throttle::window_left_ms(db, &a.pair, window).await?;
+        return Ok(Err(refused(left)));
+    }
+    let guesses = throttle::charge(db, &a.account, i64::MAX, window)
+        .await?
+        .unwrap_or(i64::MAX);
+    // The count includes this attempt: back-off starts after the free guesses.
+    if let Some(delay) = backoff_ms(s, guesses - 1)
+        && let Turn::Wait(ms) = throttle::take_turn(db, &a.pair, delay).await?
+    {
+        for c in [&a.net, &a.pair, &a.account] {
+            throttle::refund(db, c).await?;
         }
+        return Ok(Err(refused(ms)));
     }
+    Ok(Ok(a))
 }
 
-/// Held while one attempt is checked and recorded.
-#[derive(Debug)]
-pub struct AttemptGuard<'a> {
-    _first: MutexGuard<'a, ()>,
-    _second: Option<MutexGuard<'a, ()>>,
+impl Attempt {
+    /// The password was right: the guess is taken back and the account's back-off and this
+    /// pair's count end.
+    pub async fn succeeded(self, db: &Db) -> Result<(), sqlx::Error> {
+        throttle::refund(db, &self.net).await?;
+        throttle::clear(db, &self.pair).await?;
+        throttle::clear(db, &self.account).await
+    }
+
+    /// The password was wrong: the guess stays counted.
+    pub fn failed(self) {}
 }
 
-impl SignInLocks {
-    fn stripe(&self, kind: &str, key: &str) -> usize {
-        (self.hasher.hash_one((kind, key)) % STRIPES as u64) as usize
+/// Counts an account creation from `ip`, or refuses it when the network made too many.
+pub async fn begin_registration(
+    db: &Db,
+    s: &Settings,
+    ip: &str,
+) -> Result<Result<(), Refused>, sqlx::Error> {
+    let subject = Subject::register(&network_of(ip));
+    let window = window_ms(s);
+    if throttle::charge(db, &subject, s.max_registrations_per_ip, window)
+        .await?
+        .is_some()
+    {
+        return Ok(Ok(()));
     }
-
-    /// Waits for the locks of `account` and `ip`, always in stripe order so that two attempts
-    /// can never wait for each other.
-    pub async fn lock(&self, account: &str, ip: &str) -> AttemptGuard<'_> {
-        let a = self.stripe("account", account);
-        let b = self.stripe("ip", ip);
-        let (lo, hi) = (a.min(b), a.max(b));
-        let first = self.stripes[lo].lock().await;
-        let second = if hi != lo {
-            Some(self.stripes[hi].lock().await)
-        } else {
-            None
-        };
-        AttemptGuard {
-            _first: first,
-            _second: second,
-        }
-    }
+    let left = throttle::window_left_ms(db, &subject, window).await?;
+    Ok(Err(Refused {
+        retry_after_s: (left + 999) / 1000,
+    }))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::sync::Arc;
-    use std::time::Duration;
 
-    #[tokio::test]
-    async fn the_same_account_waits_and_crossed_keys_do_not_deadlock() {
-        let locks = Arc::new(SignInLocks::default());
-        let held = locks.lock("anna", "10.0.0.1").await;
-        let l2 = locks.clone();
-        let same = tokio::spawn(async move {
-            let _g = l2.lock("anna", "10.0.0.2").await;
-        });
-        tokio::time::sleep(Duration::from_millis(50)).await;
-        assert!(
-            !same.is_finished(),
-            "a second attempt on the account got through"
-        );
-        drop(held);
-        tokio::time::timeout(Duration::from_secs(5), same)
-            .await
-            .expect("released")
-            .unwrap();
-        // Many attempts with crossed account/address pairs all finish.
-        let mut tasks = Vec::new();
-        for i in 0..200 {
-            let l = locks.clone();
-            tasks.push(tokio::spawn(async move {
-                let (acc, ip) = if i % 2 == 0 {
-                    (format!("u{}", i % 7), format!("ip{}", i % 5))
-                } else {
-                    (format!("u{}", i % 5), format!("ip{}", i % 7))
-                };
-                let _g = l.lock(&acc, &ip).await;
-                tokio::task::yield_now().await;
-            }));
-        }
-        for t in tasks {
-            tokio::time::timeout(Duration::from_secs(5), t)
-                .await
-                .expect("no deadlock")
-                .unwrap();
-        }
+    #[test]
+    fn backoff_starts_after_the_free_guesses_doubles_and_is_bounded() {
+        let mut s = Settings::new("127.0.0.1:0".parse().unwrap(), "sqlite://x");
+        s.max_failures_per_account = 5;
+        s.account_backoff_max_s = 60;
+        assert_eq!(backoff_ms(&s, 4), None);
+        assert_eq!(backoff_ms(&s, 5), Some(1000));
+        assert_eq!(backoff_ms(&s, 6), Some(2000));
+        assert_eq!(backoff_ms(&s, 10), Some(32_000));
+        assert_eq!(backoff_ms(&s, 11), Some(60_000));
+        assert_eq!(backoff_ms(&s, i64::MAX), Some(60_000));
+    }
+
+    #[test]
+    fn the_message_says_how_long_to_wait() {
+        let r = Refused { retry_after_s: 45 };
+        assert!(r.message("failed sign-in attempts").contains("Wait 45 seconds"));
+        let r = Refused { retry_after_s: 800 };
+        assert!(r.message("x").contains("Wait 14 minutes"));
     }
 }

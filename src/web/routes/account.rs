@@ -14,7 +14,7 @@ use crate::web::state::AppState;
 use askama::Template;
 use axum::Router;
 use axum::extract::{Path, State};
-use axum::http::StatusCode;
+use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::Response;
 use axum::routing::{get, post};
 use serde::Deserialize;
@@ -139,25 +139,35 @@ async fn change(
         ip,
     };
     let key = users::username_key(&user.username);
-    // The current password is a guess like a sign-in: the same limits and the same count, so a
-    // session left open does not allow unlimited guesses (see `web::auth::throttle`).
-    let attempt = state.sign_in_locks.lock(&key, &actor.ip).await;
-    if throttle::is_throttled(&state.db, &state.settings, &key, &actor.ip).await? {
-        let mut r = fail(ctx, throttle::message(&state.settings, "wrong passwords"));
-        *r.status_mut() = StatusCode::TOO_MANY_REQUESTS;
-        return Ok(r);
-    }
+    // The current password is a guess like a sign-in: the same limits and the same counts, so
+    // a session left open does not allow unlimited guesses (see `web::auth::throttle`).
+    let attempt = match throttle::begin(&state.db, &state.settings, &key, &actor.ip).await? {
+        Ok(a) => a,
+        Err(refused) => {
+            let mut r = fail(ctx, refused.message("wrong passwords"));
+            *r.status_mut() = StatusCode::TOO_MANY_REQUESTS;
+            r.headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from(refused.retry_after_s));
+            return Ok(r);
+        }
+    };
     if f.current.chars().count() > 1024
         || !state
             .passwords
             .verify(&f.current, Some(&user.password_hash))
             .await
     {
+        attempt.failed();
         audit::record(&state.db, &actor, Action::PasswordChangeFailed, &key, "").await?;
         return Ok(fail(ctx, "Invalid password".into()));
     }
-    drop(attempt);
-    if let Err(e) = forms::new_password(&f.password, &f.password_confirm) {
+    attempt.succeeded(&state.db).await?;
+    let owner = crate::password::policy::Owner {
+        username: &user.username,
+        first_name: &user.first_name,
+        last_name: &user.last_name,
+    };
+    if let Err(e) = forms::new_password(&f.password, &f.password_confirm, owner) {
         return Ok(fail(ctx, e));
     }
     if f.password == f.current {

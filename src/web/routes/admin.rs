@@ -262,6 +262,8 @@ async fn reset_password(
     let hash = state.passwords.hash(&password).await?;
     users::set_password(&state.db, id, &hash, true).await?;
     crate::db::sessions::delete_for_user(&state.db, id).await?;
+    // The owner gets in with the new password at once, whatever a guesser did before.
+    crate::db::throttle::clear_account(&state.db, &users::username_key(&target.username)).await?;
     audit::record(
         &state.db,
         &actor(&me, ip),
@@ -490,11 +492,12 @@ async fn audit_page(
             .map(|e| AuditRow {
                 iso: views::iso_utc(e.at),
                 when: views::display_utc(e.at),
-                actor: e.actor,
+                // As typed in the store, shown with hidden characters made visible.
+                actor: views::visible(&e.actor),
                 action: e.action.replace('_', " "),
-                target: e.target,
-                detail: e.detail,
-                ip: e.ip,
+                target: views::visible(&e.target),
+                detail: views::visible(&e.detail),
+                ip: views::visible(&e.ip),
             })
             .collect(),
     };

@@ -3,9 +3,9 @@
 use super::see_other;
 use crate::db::audit::{self, Action, Actor};
 use crate::db::institutions::{self, Institution};
-use crate::db::now_ms;
 use crate::db::users::{self, CreateUserError, NewUser};
 use crate::web::auth::extractors::{MaybeUser, Sess};
+use crate::web::auth::sign_in::{self, Outcome, Via};
 use crate::web::auth::{session, throttle};
 use crate::web::client_ip::ClientIp;
 use crate::web::context::Ctx;
@@ -15,7 +15,7 @@ use crate::web::state::AppState;
 use askama::Template;
 use axum::Router;
 use axum::extract::State;
-use axum::http::StatusCode;
+use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use serde::Deserialize;
@@ -92,81 +92,42 @@ async fn sign_in(
             "Enter your username and password.",
         ));
     }
-    if typed.chars().count() > 100 || f.password.chars().count() > 1024 {
-        return Ok(sign_in_error(
-            ctx,
-            "",
-            StatusCode::UNAUTHORIZED,
-            "Invalid username or password",
-        ));
-    }
-    let key = users::username_key(&typed);
-    let anon = Actor {
-        user_id: None,
-        name: typed.clone(),
-        ip: ip.clone(),
-    };
-    // From the count to the record of this attempt, no other attempt on the account or from the
-    // address may run (see `web::auth::throttle`).
-    let _attempt = state.sign_in_locks.lock(&key, &ip).await;
-    if throttle::is_throttled(&state.db, &state.settings, &key, &ip).await? {
-        audit::record(&state.db, &anon, Action::SignInThrottled, &key, "").await?;
-        return Ok(sign_in_error(
-            ctx,
-            &typed,
-            StatusCode::TOO_MANY_REQUESTS,
-            &throttle::message(&state.settings, "failed sign-in attempts"),
-        ));
-    }
-    let user = users::find_by_username(&state.db, &typed).await?;
-    let ok = state
-        .passwords
-        .verify(&f.password, user.as_ref().map(|u| u.password_hash.as_str()))
-        .await;
-    let user = match user {
-        Some(u) if ok => u,
-        _ => {
-            audit::record(&state.db, &anon, Action::SignInFailed, &key, "").await?;
+    let invalid = "Invalid username or password";
+    let user = match sign_in::check(&state, &typed, &f.password, &ip, Via::Page).await? {
+        Outcome::SignedIn(u) => u,
+        Outcome::Throttled(refused) => {
+            let mut r = sign_in_error(
+                ctx,
+                &typed,
+                StatusCode::TOO_MANY_REQUESTS,
+                &refused.message("failed sign-in attempts"),
+            );
+            r.headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from(refused.retry_after_s));
+            return Ok(r);
+        }
+        Outcome::UnknownUser | Outcome::WrongPassword => {
+            return Ok(sign_in_error(ctx, &typed, StatusCode::UNAUTHORIZED, invalid));
+        }
+        Outcome::Inactive => {
+            return Ok(sign_in_error(
+                ctx,
+                &typed,
+                StatusCode::FORBIDDEN,
+                "Inactive user: an administrator has to activate this account before you can sign in.",
+            ));
+        }
+        Outcome::OneTimePasswordExpired => {
             return Ok(sign_in_error(
                 ctx,
                 &typed,
                 StatusCode::UNAUTHORIZED,
-                "Invalid username or password",
+                "This one-time password has expired. Ask your administrator for a new one.",
             ));
         }
     };
-    let actor = Actor {
-        user_id: Some(user.id),
-        name: user.username.clone(),
-        ip,
-    };
-    if !user.is_active {
-        audit::record(&state.db, &actor, Action::SignInInactive, &key, "").await?;
-        return Ok(sign_in_error(
-            ctx,
-            &typed,
-            StatusCode::FORBIDDEN,
-            "Inactive user: an administrator has to activate this account before you can sign in.",
-        ));
-    }
-    if user.one_time_password_expired(state.settings.one_time_password_hours, now_ms()) {
-        audit::record(
-            &state.db,
-            &actor,
-            Action::SignInFailed,
-            &key,
-            "one-time password expired",
-        )
-        .await?;
-        return Ok(sign_in_error(
-            ctx,
-            &typed,
-            StatusCode::UNAUTHORIZED,
-            "This one-time password has expired. Ask your administrator for a new one.",
-        ));
-    }
     session::start(&ctx.session, &user).await?;
-    audit::record(&state.db, &actor, Action::SignIn, &key, "").await?;
+    sign_in::record_sign_in(&state, &user, &ip, "").await?;
     Ok(see_other(if user.must_change_password {
         "/account/password"
     } else {
@@ -270,7 +231,12 @@ async fn register(
     if inst.is_none() {
         errors.push("Choose your institution from the list.".into());
     }
-    if let Err(e) = forms::new_password(&f.password, &f.password_confirm) {
+    let owner = crate::password::policy::Owner {
+        username: username.as_deref().unwrap_or(f.username.trim()),
+        first_name: first.as_deref().unwrap_or(""),
+        last_name: last.as_deref().unwrap_or(""),
+    };
+    if let Err(e) = forms::new_password(&f.password, &f.password_confirm, owner) {
         errors.push(e);
     }
     let fail = |ctx, errors, status| {
@@ -291,6 +257,25 @@ async fn register(
     else {
         return Ok(fail(ctx, errors, StatusCode::UNPROCESSABLE_ENTITY));
     };
+    // Each try tells whether a username is taken and may cost a hash: a few per address.
+    if let Err(refused) = throttle::begin_registration(&state.db, &state.settings, &ip).await? {
+        let mut r = fail(
+            ctx,
+            vec![refused.message("accounts created from your address")],
+            StatusCode::TOO_MANY_REQUESTS,
+        );
+        r.headers_mut()
+            .insert(header::RETRY_AFTER, HeaderValue::from(refused.retry_after_s));
+        return Ok(r);
+    }
+    // The cheap check first: a taken name costs no hash (the insert below still decides).
+    if users::find_by_username(&state.db, &username).await?.is_some() {
+        return Ok(fail(
+            ctx,
+            vec!["Username already exists".into()],
+            StatusCode::CONFLICT,
+        ));
+    }
     let hash = state.passwords.hash(&f.password).await?;
     let new = NewUser {
         username: &username,

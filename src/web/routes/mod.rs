@@ -7,6 +7,7 @@ pub mod download;
 pub mod evaluations;
 pub mod paging;
 pub mod respond;
+pub mod throttling;
 
 use super::auth::session::CurrentUser;
 use super::error::AppError;
@@ -25,6 +26,7 @@ pub fn router() -> Router<AppState> {
         .merge(account::router())
         .merge(evaluations::router())
         .merge(admin::router())
+        .merge(throttling::router())
         .fallback(|| async { AppError::NotFound })
 }
 

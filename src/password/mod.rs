@@ -1,4 +1,7 @@
-//! Password hashing (argon2id), for the server, the command line and the demo.
+//! Password hashing (argon2id), for the server, the command line and the demo, and the rules a
+//! new password must meet ([`policy`]).
+
+pub mod policy;
 
 use argon2::password_hash::phc::PasswordHash;
 use argon2::password_hash::{PasswordHasher, PasswordVerifier};
@@ -12,9 +15,12 @@ pub struct Passwords {
     argon: Arc<Argon2<'static>>,
     // Verified when the username does not exist, so both cases take the same time.
     dummy_hash: Arc<String>,
-    // Each hash holds `memory_kib` for its duration: at most this many run at once, so a flood of
-    // sign-ins queues instead of taking the server's memory (and CPU from every other request).
-    running: Arc<Semaphore>,
+    // Each hash holds `memory_kib` for its duration: at most this many run at once, so a flood
+    // queues instead of taking the server's memory (and CPU from every other request). Sign-in
+    // has slots of its own, so a flood of account creations or password changes (which queue
+    // on `other`) cannot make signing in wait.
+    sign_in: Arc<Semaphore>,
+    other: Arc<Semaphore>,
 }
 
 impl std::fmt::Debug for Passwords {
@@ -38,7 +44,8 @@ impl Passwords {
         Ok(Passwords {
             argon: Arc::new(argon),
             dummy_hash: Arc::new(dummy),
-            running: Arc::new(Semaphore::new(parallel)),
+            sign_in: Arc::new(Semaphore::new(parallel)),
+            other: Arc::new(Semaphore::new((parallel / 2).max(1))),
         })
     }
 
@@ -46,7 +53,7 @@ impl Passwords {
     pub async fn hash(&self, password: &str) -> anyhow::Result<String> {
         let argon = self.argon.clone();
         let pw = password.to_owned();
-        let _permit = self.running.acquire().await?;
+        let _permit = self.other.acquire().await?;
         tokio::task::spawn_blocking(move || {
             argon
                 .hash_password(pw.as_bytes())
@@ -56,16 +63,26 @@ impl Passwords {
         .await?
     }
 
-    /// True when `password` matches `hash`. With `None` (no such user) a dummy hash is checked
-    /// and the answer is false.
+    /// True when `password` matches `hash`, checked on the sign-in slots. With `None` (no such
+    /// user) a dummy hash is checked and the answer is false.
+    pub async fn verify_sign_in(&self, password: &str, hash: Option<&str>) -> bool {
+        self.verify_on(&self.sign_in, password, hash).await
+    }
+
+    /// Like [`Passwords::verify_sign_in`] on the other slots (a password change's current
+    /// password).
     pub async fn verify(&self, password: &str, hash: Option<&str>) -> bool {
+        self.verify_on(&self.other, password, hash).await
+    }
+
+    async fn verify_on(&self, slots: &Semaphore, password: &str, hash: Option<&str>) -> bool {
         let argon = self.argon.clone();
         let pw = password.to_owned();
         let known = hash.is_some();
         let phc = hash
             .map(str::to_owned)
             .unwrap_or_else(|| self.dummy_hash.as_ref().clone());
-        let Ok(_permit) = self.running.acquire().await else {
+        let Ok(_permit) = slots.acquire().await else {
             return false;
         };
         let ok = tokio::task::spawn_blocking(move || {
@@ -87,6 +104,7 @@ mod tests {
         let h = p.hash("correct horse battery").await.unwrap();
         assert!(h.starts_with("$argon2id$v=19$m=256,t=2,p=1$"));
         assert!(p.verify("correct horse battery", Some(&h)).await);
+        assert!(p.verify_sign_in("correct horse battery", Some(&h)).await);
         assert!(!p.verify("correct horse batterx", Some(&h)).await);
         assert!(!p.verify("dummy password for unknown users", None).await);
         assert!(!p.verify("x", Some("not a phc string")).await);
