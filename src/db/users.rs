@@ -157,6 +157,10 @@ pub fn username_key(username: &str) -> String {
 
 /// Looks an account up by username, ignoring ASCII case (see [`username_key`]).
 pub async fn find_by_username(db: &Db, username: &str) -> Result<Option<User>, sqlx::Error> {
+    // No username has one, and PostgreSQL cannot take a NUL in a parameter.
+    if username.contains('\0') {
+        return Ok(None);
+    }
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "{SELECT_USER} WHERE lower(u.username) = $1"
     )))

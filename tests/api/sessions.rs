@@ -165,6 +165,75 @@ on_both_engines!(
     sign_in_is_throttled_like_the_page
 );
 
+/// The API takes the page's rules: a stranger guessing from other addresses (on the page and the
+/// API alike) never keeps the owner's app out for longer than the longest back-off delay.
+async fn a_strangers_guesses_delay_the_owners_token_sign_in_only_boundedly(app: &TestApp) {
+    let _f = Fixture::seed(&app.db).await;
+    let api = Api::new(&app.base);
+    let from = |xff: &str, password: &str| {
+        let body = serde_json::to_vec(&json!({"username": "a1", "password": password})).unwrap();
+        let xff = xff.to_owned();
+        let api = &api;
+        async move {
+            api.send(
+                "POST",
+                "/api/v1/sessions",
+                &[("content-type", "application/json"), ("x-forwarded-for", &xff)],
+                body,
+            )
+            .await
+        }
+    };
+    for i in 1..=3 {
+        for _ in 0..3 {
+            let r = from(&format!("198.51.100.{i}"), "a wrong guess").await;
+            assert!(r.status == 401 || r.status == 429, "{}", r.status);
+        }
+    }
+    let first = from("203.0.113.20", PW).await;
+    first.problem(429, "too-many-requests");
+    let wait: u64 = first.header("retry-after").unwrap().parse().unwrap();
+    assert!((1..=2).contains(&wait), "Retry-After {wait}");
+    tokio::time::sleep(std::time::Duration::from_millis(wait * 1000 + 100)).await;
+    let r = from("203.0.113.20", PW).await;
+    assert_eq!(r.status, 201, "{}", String::from_utf8_lossy(&r.bytes));
+    assert!(r.json()["token"].as_str().is_some());
+    // Every refused or failed attempt is in the audit trail, marked as the API's.
+    assert_eq!(
+        count(
+            app,
+            "SELECT COUNT(*) FROM audit_log WHERE action IN ('sign_in_failed', 'sign_in_throttled') AND detail = 'API'"
+        )
+        .await,
+        10
+    );
+}
+
+mod a_strangers_guesses_delay_the_owners_token_sign_in_only_boundedly_both {
+    use super::*;
+    async fn spawn(engine: Engine) -> Option<TestApp> {
+        TestApp::spawn_with(engine, |s| {
+            s.trust_proxy = true;
+            s.account_backoff_max_s = 2;
+        })
+        .await
+    }
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn sqlite() {
+        let app = spawn(Engine::Sqlite).await.unwrap();
+        a_strangers_guesses_delay_the_owners_token_sign_in_only_boundedly(&app).await;
+        app.finish().await;
+    }
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn postgres() {
+        let Some(app) = spawn(Engine::Postgres).await else {
+            return;
+        };
+        a_strangers_guesses_delay_the_owners_token_sign_in_only_boundedly(&app).await;
+        app.finish().await;
+    }
+}
+
 async fn tokens_expire_and_are_revoked(app: &TestApp) {
     let f = Fixture::seed(&app.db).await;
     let mut api = Api::new(&app.base);

@@ -105,7 +105,7 @@ async fn a_request_that_takes_too_long_is_answered_408() {
     })
     .await;
     let mut slow = connect(&app).await;
-    slow.write_all(b"POST /sign-in HTTP/1.1\r\nhost: x\r\ncontent-type: application/x-www-form-urlencoded\r\ncontent-length: 1000\r\n\r\n")
+    slow.write_all(b"POST /api/v1/sessions HTTP/1.1\r\nhost: x\r\ncontent-type: application/json\r\ncontent-length: 1000\r\n\r\n")
         .await
         .unwrap();
     // A body byte every 200 ms: never idle, but far slower than the request timeout allows.

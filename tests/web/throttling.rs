@@ -512,7 +512,7 @@ async fn account_creation_is_throttled_per_address_and_cannot_starve_sign_in(app
             ]
         }
     };
-    let taken = fields("a1");
+    let taken = fields("admin");
     let flood: Vec<_> = (0..24)
         .map(|_| {
             let base = app.base.clone();
