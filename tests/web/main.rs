@@ -10,6 +10,8 @@ mod authorization;
 mod browser;
 mod cli;
 mod csrf;
+mod display;
+mod edge;
 mod import_thesis;
 mod input;
 mod patient_history;

@@ -10,6 +10,7 @@ pub mod paging;
 pub mod patients;
 pub mod reports;
 pub mod respond;
+pub mod throttling;
 
 use super::auth::session::CurrentUser;
 use super::error::AppError;
@@ -31,6 +32,7 @@ pub fn router() -> Router<AppState> {
         .merge(patients::router())
         .merge(reports::router())
         .merge(dbs::router())
+        .merge(throttling::router())
         .fallback(|| async { AppError::NotFound })
 }
 
