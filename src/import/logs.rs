@@ -5,7 +5,7 @@
 use super::Problem;
 use super::parse::{WallClock, log_file_name, wall_clock_text};
 use crate::api::log_format::LogChecker;
-use crate::db::evaluations::MAX_RAW_LOG_BYTES;
+use crate::db::evaluations::MAX_INLINE_RAW_LOG_BYTES;
 use anyhow::{Context as _, bail};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -91,11 +91,11 @@ pub fn index(folder: &Path) -> anyhow::Result<(BTreeMap<LogKey, LogFile>, Vec<Pr
 /// Reads and checks a log; the reason names the line of a damaged one.
 pub fn read(file: &LogFile) -> Result<CheckedLog, String> {
     let meta = std::fs::metadata(&file.path).map_err(|e| format!("cannot read it: {e}"))?;
-    if meta.len() > MAX_RAW_LOG_BYTES as u64 {
+    if meta.len() > MAX_INLINE_RAW_LOG_BYTES as u64 {
         return Err(format!(
             "{} bytes, more than the {} MiB a raw log may have",
             meta.len(),
-            MAX_RAW_LOG_BYTES / (1024 * 1024)
+            MAX_INLINE_RAW_LOG_BYTES / (1024 * 1024)
         ));
     }
     let bytes = std::fs::read(&file.path).map_err(|e| format!("cannot read it: {e}"))?;

@@ -102,12 +102,19 @@ async fn sign_in(
                 StatusCode::TOO_MANY_REQUESTS,
                 &refused.message("failed sign-in attempts"),
             );
-            r.headers_mut()
-                .insert(header::RETRY_AFTER, HeaderValue::from(refused.retry_after_s));
+            r.headers_mut().insert(
+                header::RETRY_AFTER,
+                HeaderValue::from(refused.retry_after_s),
+            );
             return Ok(r);
         }
         Outcome::UnknownUser | Outcome::WrongPassword => {
-            return Ok(sign_in_error(ctx, &typed, StatusCode::UNAUTHORIZED, invalid));
+            return Ok(sign_in_error(
+                ctx,
+                &typed,
+                StatusCode::UNAUTHORIZED,
+                invalid,
+            ));
         }
         Outcome::Inactive => {
             return Ok(sign_in_error(
@@ -264,12 +271,17 @@ async fn register(
             vec![refused.message("accounts created from your address")],
             StatusCode::TOO_MANY_REQUESTS,
         );
-        r.headers_mut()
-            .insert(header::RETRY_AFTER, HeaderValue::from(refused.retry_after_s));
+        r.headers_mut().insert(
+            header::RETRY_AFTER,
+            HeaderValue::from(refused.retry_after_s),
+        );
         return Ok(r);
     }
     // The cheap check first: a taken name costs no hash (the insert below still decides).
-    if users::find_by_username(&state.db, &username).await?.is_some() {
+    if users::find_by_username(&state.db, &username)
+        .await?
+        .is_some()
+    {
         return Ok(fail(
             ctx,
             vec!["Username already exists".into()],
