@@ -21,11 +21,9 @@ pub enum Engine {
 /// A running server and its database.
 pub struct TestApp {
     pub base: String,
-    /// The database URL (for the command-line tests against the same database).
-    pub url: String,
     pub db: Db,
     pub engine: Engine,
-    /// The database URL (for a second server on the same database).
+    /// The database URL (for command-line tests and a second server on the same database).
     pub url: String,
     sqlite_file: Option<PathBuf>,
     pg: Option<(String, String)>,
@@ -92,7 +90,6 @@ impl TestApp {
         };
         let mut settings = test_settings(&url);
         adjust(&mut settings);
-        let db_url = url.clone();
         let db = Db::connect_with(&url, 5)
             .await
             .expect("open and migrate the test database");
@@ -105,7 +102,6 @@ impl TestApp {
         });
         Some(TestApp {
             base,
-            url: db_url,
             db,
             engine,
             url,
