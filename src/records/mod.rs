@@ -7,7 +7,8 @@
 //! - [`history`]: a patient's series, changes and limb-to-limb percentages;
 //! - [`chart`]: the trend chart as SVG;
 //! - [`report`]: the printed report's lines (maximum, % of target, reference ranges);
-//! - [`session`]: a DBS session's trials ranked, and improvement against amplitude.
+//! - [`session`]: a DBS session's trials ranked, and improvement against amplitude;
+//! - [`research`]: the administrators' pseudonymised archive with raw logs and a dictionary.
 
 pub mod chart;
 pub mod csv;
@@ -15,4 +16,5 @@ pub mod export;
 pub mod history;
 pub mod reference;
 pub mod report;
+pub mod research;
 pub mod session;

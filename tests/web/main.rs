@@ -15,6 +15,7 @@ mod input;
 mod patient_history;
 mod records_export;
 mod reports;
+mod research_export;
 mod security;
 mod throttling;
 mod user_pages;

@@ -32,6 +32,10 @@ pub fn router() -> Router<AppState> {
             "/admin/evaluations/export.csv",
             get(super::export::admin_export),
         )
+        .route(
+            "/admin/evaluations/research-export.tar.gz",
+            get(super::export::research_export),
+        )
         .route("/admin/evaluations/{id}/discard", post(discard).get(back))
         .route(
             "/admin/evaluations/{id}/revalidate",

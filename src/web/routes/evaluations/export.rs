@@ -47,6 +47,50 @@ pub async fn admin_export(
     Ok(stream(state, Scope::Everything, q.parse(true).0))
 }
 
+/// The administrators' research export: the filter's evaluations, pseudonymised, with their raw
+/// logs and a data dictionary, as `.tar.gz` (see `records::research`).
+pub async fn research_export(
+    State(state): State<AppState>,
+    Admin(_): Admin,
+    Query(q): Query<FilterQuery>,
+) -> Result<Response, AppError> {
+    let filter = q.parse(true).0;
+    let (file, _) =
+        crate::records::research::build(&state.db, &filter, state.settings.export_batch_rows)
+            .await?;
+    let file = tokio::fs::File::from_std(file);
+    let body = futures_util::stream::unfold(Some(file), |file| async move {
+        use tokio::io::AsyncReadExt as _;
+        let mut file = file?;
+        let mut buf = vec![0_u8; 64 * 1024];
+        match file.read(&mut buf).await {
+            Ok(0) => None,
+            Ok(n) => {
+                buf.truncate(n);
+                Some((Ok::<_, std::io::Error>(Bytes::from(buf)), Some(file)))
+            }
+            Err(e) => Some((Err(e), None)),
+        }
+    });
+    let name = format!(
+        "bioglove research {}",
+        crate::web::views::iso_utc(crate::db::now_ms())
+            .replace([':', '-'], "")
+            .trim_end_matches('Z')
+    );
+    let mut resp = Body::from_stream(body).into_response();
+    let h = resp.headers_mut();
+    h.insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static("application/gzip"),
+    );
+    if let Ok(v) = HeaderValue::from_str(&content_disposition(&name, "tar.gz", "research")) {
+        h.insert(header::CONTENT_DISPOSITION, v);
+    }
+    h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
+    Ok(resp)
+}
+
 /// Where the stream is.
 enum Step {
     /// The header is next.

@@ -61,6 +61,8 @@ pub struct Table {
     pub pager: Pager,
     /// The CSV export of every row of this filter (all pages).
     pub export_url: String,
+    /// The administrators' research archive of this filter.
+    pub research_url: String,
     pub first: i64,
     pub last: i64,
     pub notices: Vec<String>,
@@ -82,11 +84,15 @@ impl Table {
             "/evaluations"
         };
         let query = q.to_query();
-        let export_url = if query.is_empty() {
-            format!("{base}/export.csv")
-        } else {
-            format!("{base}/export.csv?{query}")
+        let with_query = |path: &str| {
+            if query.is_empty() {
+                format!("{base}/{path}")
+            } else {
+                format!("{base}/{path}?{query}")
+            }
         };
+        let export_url = with_query("export.csv");
+        let research_url = with_query("research-export.tar.gz");
         let pager = Pager::new(base, query, &page);
         let first = if page.total == 0 {
             0
@@ -105,6 +111,7 @@ impl Table {
             total: page.total,
             pager,
             export_url,
+            research_url,
             first,
             last,
             notices,
