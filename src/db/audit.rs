@@ -46,13 +46,15 @@ pub enum Action {
     EvaluationUploaded,
     /// Raw log uploaded through the API (likewise).
     RawLogUploaded,
+    /// A table exported (CSV) or a research archive built (target: which; detail: the filter).
+    EvaluationsExported,
     /// An administrator cleared the throttling of an account or an address.
     ThrottleCleared,
 }
 
 impl Action {
     /// Every action, for the filter menu.
-    pub const ALL: [Action; 20] = [
+    pub const ALL: [Action; 21] = [
         Action::SignIn,
         Action::SignInFailed,
         Action::SignInInactive,
@@ -72,6 +74,7 @@ impl Action {
         Action::RawLogDownloaded,
         Action::EvaluationUploaded,
         Action::RawLogUploaded,
+        Action::EvaluationsExported,
         Action::ThrottleCleared,
     ];
 
@@ -97,6 +100,7 @@ impl Action {
             Action::RawLogDownloaded => "raw_log_downloaded",
             Action::EvaluationUploaded => "evaluation_uploaded",
             Action::RawLogUploaded => "raw_log_uploaded",
+            Action::EvaluationsExported => "evaluations_exported",
             Action::ThrottleCleared => "throttle_cleared",
         }
     }

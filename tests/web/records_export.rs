@@ -121,6 +121,13 @@ async fn export_matches_the_table(app: &TestApp) {
 
     let resp = a1.get("/evaluations/export.csv").await;
     let (header, rows) = parse(&resp);
+    let (exports,): (i64,) = sqlx::query_as(
+        "SELECT COUNT(*) FROM audit_log WHERE action = 'evaluations_exported' AND actor = 'a1'",
+    )
+    .fetch_one(app.db.pool())
+    .await
+    .unwrap();
+    assert_eq!(exports, 1, "the export is audited");
     assert!(header.contains(&"max_flexion_deg".to_owned()));
     assert!(header.contains(&"max_rigidity_improvement_percent".to_owned()));
     assert!(rows.iter().all(|r| r.len() == header.len()));

@@ -60,6 +60,16 @@ async fn the_research_archive_is_pseudonymous(app: &TestApp) {
         .await;
     assert_eq!(r.status, 200);
     assert_eq!(r.header("content-type"), Some("application/gzip"));
+    let (detail,): (String,) = sqlx::query_as(
+        "SELECT target || ' ' || detail FROM audit_log WHERE action = 'evaluations_exported'",
+    )
+    .fetch_one(app.db.pool())
+    .await
+    .unwrap();
+    assert!(
+        detail.starts_with("research archive of ") && detail.contains("institution=hospital"),
+        "{detail}"
+    );
     let files = unpack(&r.bytes);
     let dictionary = String::from_utf8(files["README.txt"].clone()).unwrap();
     assert!(dictionary.contains("research_id") && dictionary.contains("max_flexion_deg"));

@@ -7,14 +7,18 @@
 //! [`Settings::export_batch_rows`]: crate::config::Settings::export_batch_rows
 
 use super::query::FilterQuery;
+use crate::db::audit::{self, Action};
 use crate::db::evaluations::{self as evals, Cursor, EvaluationFilter, Scope};
 use crate::db::uploads;
+use crate::db::users::User;
 use crate::records::csv::Csv;
 use crate::records::export;
 use crate::web::auth::extractors::{Admin, Signed};
+use crate::web::client_ip::ClientIp;
 use crate::web::error::AppError;
 use crate::web::forms::Query;
 use crate::web::routes::download::content_disposition;
+use crate::web::routes::respond::actor;
 use crate::web::routes::see_other;
 use crate::web::state::AppState;
 use axum::body::{Body, Bytes};
@@ -25,6 +29,7 @@ use axum::response::{IntoResponse, Response};
 /// The user's export: the valid evaluations of their institution.
 pub async fn user_export(
     State(state): State<AppState>,
+    ClientIp(ip): ClientIp,
     Signed(me): Signed,
     Query(q): Query<FilterQuery>,
 ) -> Result<Response, AppError> {
@@ -35,15 +40,37 @@ pub async fn user_export(
         }
         return Err(AppError::Forbidden);
     };
+    audited(&state, &me, ip, "CSV of the institution's table", &q).await?;
     Ok(stream(state, Scope::Institution(inst), q.parse(false).0))
+}
+
+/// Every export leaves an audit entry naming who took which filter's rows.
+async fn audited(
+    state: &AppState,
+    me: &User,
+    ip: String,
+    what: &str,
+    q: &FilterQuery,
+) -> Result<(), AppError> {
+    audit::record(
+        &state.db,
+        &actor(me, ip),
+        Action::EvaluationsExported,
+        what,
+        &format!("filter ?{}", q.to_query()),
+    )
+    .await?;
+    Ok(())
 }
 
 /// The administrators' export: every institution, discarded ones as the status filter says.
 pub async fn admin_export(
     State(state): State<AppState>,
-    Admin(_): Admin,
+    ClientIp(ip): ClientIp,
+    Admin(me): Admin,
     Query(q): Query<FilterQuery>,
 ) -> Result<Response, AppError> {
+    audited(&state, &me, ip, "CSV of all institutions' table", &q).await?;
     Ok(stream(state, Scope::Everything, q.parse(true).0))
 }
 
@@ -51,13 +78,22 @@ pub async fn admin_export(
 /// logs and a data dictionary, as `.tar.gz` (see `records::research`).
 pub async fn research_export(
     State(state): State<AppState>,
-    Admin(_): Admin,
+    ClientIp(ip): ClientIp,
+    Admin(me): Admin,
     Query(q): Query<FilterQuery>,
 ) -> Result<Response, AppError> {
     let filter = q.parse(true).0;
-    let (file, _) =
+    let (file, rows) =
         crate::records::research::build(&state.db, &filter, state.settings.export_batch_rows)
             .await?;
+    audited(
+        &state,
+        &me,
+        ip,
+        &format!("research archive of {rows} evaluations"),
+        &q,
+    )
+    .await?;
     let file = tokio::fs::File::from_std(file);
     let body = futures_util::stream::unfold(Some(file), |file| async move {
         use tokio::io::AsyncReadExt as _;
