@@ -44,7 +44,12 @@ pub struct BenchSigninFloodArgs {
 }
 
 /// Sign-ins one after the other; their latencies in ms.
-async fn sign_ins(base: &str, username: &str, password: &str, n: usize) -> anyhow::Result<Vec<f64>> {
+async fn sign_ins(
+    base: &str,
+    username: &str,
+    password: &str,
+    n: usize,
+) -> anyhow::Result<Vec<f64>> {
     let mut c = Client::new(base);
     let body = serde_json::json!({"username": username, "password": password}).to_string();
     let mut ms = Vec::with_capacity(n);
@@ -163,7 +168,10 @@ pub async fn run(args: BenchSigninFloodArgs) -> anyhow::Result<()> {
     );
     // One unmeasured sign-in warms the connection and the caches.
     sign_ins(&base, &username, &password, 1).await?;
-    summary("quiet server", sign_ins(&base, &username, &password, args.signins).await?);
+    summary(
+        "quiet server",
+        sign_ins(&base, &username, &password, args.signins).await?,
+    );
 
     let stop = Arc::new(AtomicBool::new(false));
     let flooders: Vec<_> = (0..args.flood_clients)
@@ -185,7 +193,16 @@ pub async fn run(args: BenchSigninFloodArgs) -> anyhow::Result<()> {
     let total: usize = answers.values().sum();
     let listed: Vec<String> = answers
         .iter()
-        .map(|(s, n)| format!("{n} × {}", if *s == 0 { "failed".to_owned() } else { s.to_string() }))
+        .map(|(s, n)| {
+            format!(
+                "{n} × {}",
+                if *s == 0 {
+                    "failed".to_owned()
+                } else {
+                    s.to_string()
+                }
+            )
+        })
         .collect();
     println!(
         "flood: {total} requests in {flood_s:.1} s ({:.0}/s): {}",
@@ -208,7 +225,8 @@ mod tests {
 
     #[test]
     fn the_first_institution_of_the_form_is_found() {
-        let page = r#"<select><option value="">Choose</option><option value="7">A</option></select>"#;
+        let page =
+            r#"<select><option value="">Choose</option><option value="7">A</option></select>"#;
         assert_eq!(first_institution(page).as_deref(), Some("7"));
         assert_eq!(first_institution("<p>none</p>"), None);
     }

@@ -119,7 +119,11 @@ pub async fn refund(db: &Db, subject: &Subject) -> Result<(), sqlx::Error> {
 }
 
 /// Milliseconds until the window of `subject` ends (at least 1000), for a `Retry-After`.
-pub async fn window_left_ms(db: &Db, subject: &Subject, window_ms: i64) -> Result<i64, sqlx::Error> {
+pub async fn window_left_ms(
+    db: &Db,
+    subject: &Subject,
+    window_ms: i64,
+) -> Result<i64, sqlx::Error> {
     let start: Option<(i64,)> =
         sqlx::query_as("SELECT window_start FROM auth_throttle WHERE kind = $1 AND subject = $2")
             .bind(subject.kind.as_str())

@@ -146,7 +146,11 @@ mod tests {
         assert!(name("Ana\u{202E}avlis", "last name").is_err());
         assert!(name("Ana\u{200B}", "last name").is_err());
         for hidden in ['\u{AD}', '\u{34F}', '\u{2028}', '\u{FFF9}', '\u{E0041}'] {
-            assert!(name(&format!("Ana{hidden}Costa"), "last name").is_err(), "U+{:04X}", u32::from(hidden));
+            assert!(
+                name(&format!("Ana{hidden}Costa"), "last name").is_err(),
+                "U+{:04X}",
+                u32::from(hidden)
+            );
         }
         assert_eq!(name("São João", "last name").unwrap(), "São João");
         let o = crate::password::policy::Owner::default();

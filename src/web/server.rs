@@ -51,7 +51,8 @@ pub async fn serve(
     shutdown: impl std::future::Future<Output = ()> + Send,
 ) -> io::Result<()> {
     let slots = Arc::new(Semaphore::new(edge.max_connections.max(1)));
-    let extra_headers: Arc<[u8]> = crate::web::security_headers::raw_lines(edge.secure_cookies).into();
+    let extra_headers: Arc<[u8]> =
+        crate::web::security_headers::raw_lines(edge.secure_cookies).into();
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     tokio::pin!(shutdown);
     loop {
@@ -113,18 +114,20 @@ async fn serve_connection(
     let busy = Arc::new(AtomicUsize::new(0));
     let counted = {
         let busy = busy.clone();
-        tower::service_fn(move |mut req: axum::extract::Request<hyper::body::Incoming>| {
-            let guard = Busy::new(busy.clone());
-            // The client address for `ClientIp`, as axum's `into_make_service_with_connect_info`.
-            req.extensions_mut()
-                .insert(axum::extract::ConnectInfo(addr));
-            let fut = tower::ServiceExt::oneshot(svc.clone(), req);
-            async move {
-                let r = fut.await;
-                drop(guard);
-                r
-            }
-        })
+        tower::service_fn(
+            move |mut req: axum::extract::Request<hyper::body::Incoming>| {
+                let guard = Busy::new(busy.clone());
+                // The client address for `ClientIp`, as axum's `into_make_service_with_connect_info`.
+                req.extensions_mut()
+                    .insert(axum::extract::ConnectInfo(addr));
+                let fut = tower::ServiceExt::oneshot(svc.clone(), req);
+                async move {
+                    let r = fut.await;
+                    drop(guard);
+                    r
+                }
+            },
+        )
     };
     let conn = builder.serve_connection(TokioIo::new(io), TowerToHyperService::new(counted));
     tokio::pin!(conn);
@@ -289,7 +292,8 @@ mod tests {
 
     #[test]
     fn only_the_http_layers_own_answers_get_headers() {
-        let own = b"HTTP/1.1 431 Request Header Fields Too Large\r\ncontent-length: 0\r\ndate: x\r\n\r\n";
+        let own =
+            b"HTTP/1.1 431 Request Header Fields Too Large\r\ncontent-length: 0\r\ndate: x\r\n\r\n";
         assert!(is_own_answer(own));
         let out = with_headers(own, b"x-frame-options: DENY\r\n");
         assert!(out.starts_with(
@@ -298,7 +302,9 @@ mod tests {
         assert!(!is_own_answer(
             b"HTTP/1.1 414 URI Too Long\r\nx-content-type-options: nosniff\r\n\r\n"
         ));
-        assert!(!is_own_answer(b"HTTP/1.1 200 OK\r\ncontent-length: 0\r\n\r\n"));
+        assert!(!is_own_answer(
+            b"HTTP/1.1 200 OK\r\ncontent-length: 0\r\n\r\n"
+        ));
         assert!(!is_own_answer(b"HTTP/1.1 431 partial head"));
     }
 }

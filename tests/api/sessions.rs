@@ -178,7 +178,10 @@ async fn a_strangers_guesses_delay_the_owners_token_sign_in_only_boundedly(app: 
             api.send(
                 "POST",
                 "/api/v1/sessions",
-                &[("content-type", "application/json"), ("x-forwarded-for", &xff)],
+                &[
+                    ("content-type", "application/json"),
+                    ("x-forwarded-for", &xff),
+                ],
                 body,
             )
             .await

@@ -116,7 +116,9 @@ impl TestApp {
     pub async fn another_server(&self, adjust: impl FnOnce(&mut Settings)) -> String {
         let mut settings = test_settings(&self.url);
         adjust(&mut settings);
-        let db = Db::connect_with(&self.url, 5).await.expect("open the database");
+        let db = Db::connect_with(&self.url, 5)
+            .await
+            .expect("open the database");
         let app = Application::build_with_db(settings, db)
             .await
             .expect("build the second app");

@@ -86,7 +86,10 @@ async fn institution_and_user_commands_create_a_working_admin() {
             Some(pw),
         );
         assert!(!out.status.success());
-        assert!(String::from_utf8_lossy(&out.stderr).contains(says), "{pw:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(says),
+            "{pw:?}"
+        );
     }
     let out = bioglove(
         &[

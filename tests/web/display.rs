@@ -25,9 +25,18 @@ async fn the_audit_log_shows_hidden_characters_visibly(app: &TestApp) {
     let page = admin.get("/admin/audit?action=sign_in_failed").await;
     assert_eq!(page.status, 200);
     for raw in ['\u{202E}', '\u{200B}', '\u{E0041}'] {
-        assert!(!page.body.contains(raw), "U+{:04X} shown raw", u32::from(raw));
+        assert!(
+            !page.body.contains(raw),
+            "U+{:04X} shown raw",
+            u32::from(raw)
+        );
     }
-    for shown in ["⟨U+202E⟩nimda-omed", "an⟨U+200B⟩na", "one⟨U+000A⟩admin", "tag⟨U+E0041⟩x"] {
+    for shown in [
+        "⟨U+202E⟩nimda-omed",
+        "an⟨U+200B⟩na",
+        "one⟨U+000A⟩admin",
+        "tag⟨U+E0041⟩x",
+    ] {
         assert!(page.body.contains(shown), "{shown} not shown");
     }
 }
@@ -43,15 +52,29 @@ async fn a_nul_in_a_filter_matches_only_text_with_one(app: &TestApp) {
     admin.sign_in("admin", PW).await;
     let audit = admin.get("/admin/audit?q=%00").await;
     assert_eq!(audit.status, 200);
-    assert!(audit.body.contains("0 entries"), "{}", head(&audit.body, 3000));
+    assert!(
+        audit.body.contains("0 entries"),
+        "{}",
+        head(&audit.body, 3000)
+    );
     let users_page = admin.get("/admin/users?q=%00").await;
     assert_eq!(users_page.status, 200);
     assert!(users_page.body.contains("0 accounts"));
     // A sign-in name with a NUL is recorded (as U+FFFD, which both engines can store)...
-    assert_eq!(app.client().sign_in("nul\0name", "whatever pw").await.status, 401);
+    assert_eq!(
+        app.client()
+            .sign_in("nul\0name", "whatever pw")
+            .await
+            .status,
+        401
+    );
     // ...and that is what the filter finds.
     let audit = admin.get("/admin/audit?q=%00").await;
-    assert!(audit.body.contains("1 entry"), "{}", head(&audit.body, 3000));
+    assert!(
+        audit.body.contains("1 entry"),
+        "{}",
+        head(&audit.body, 3000)
+    );
     assert!(audit.body.contains("nul\u{FFFD}name"));
 }
 on_both_engines!(

@@ -41,11 +41,17 @@ async fn a_client_trickling_headers_is_closed_after_the_header_timeout() {
     })
     .await;
     let mut slow = connect(&app).await;
-    slow.write_all(b"GET /sign-in HTTP/1.1\r\nhost: x\r\n").await.unwrap();
+    slow.write_all(b"GET /sign-in HTTP/1.1\r\nhost: x\r\n")
+        .await
+        .unwrap();
     // One header line every 300 ms, as the outside test's client did every 5 s.
     let trickle = tokio::spawn(async move {
         for i in 0..100 {
-            if slow.write_all(format!("x-slow-{i}: 1\r\n").as_bytes()).await.is_err() {
+            if slow
+                .write_all(format!("x-slow-{i}: 1\r\n").as_bytes())
+                .await
+                .is_err()
+            {
                 break;
             }
             tokio::time::sleep(Duration::from_millis(300)).await;
@@ -133,7 +139,10 @@ async fn a_request_that_takes_too_long_is_answered_408() {
     assert!(read.is_ok(), "no answer within 10 s");
     let text = String::from_utf8_lossy(&got);
     assert!(text.starts_with("HTTP/1.1 408"), "{text}");
-    assert!(text.to_ascii_lowercase().contains("x-content-type-options: nosniff"));
+    assert!(
+        text.to_ascii_lowercase()
+            .contains("x-content-type-options: nosniff")
+    );
     app.finish().await;
 }
 

@@ -263,7 +263,12 @@ on_both_engines!(
 /// needed (signing in), and the forms still work with the signed cookie.
 async fn an_anonymous_visit_stores_no_session(app: &TestApp) {
     Fixture::seed(&app.db).await;
-    for path in ["/sign-in", "/register", "/forgot-password", "/sign-in?signed_out=1"] {
+    for path in [
+        "/sign-in",
+        "/register",
+        "/forgot-password",
+        "/sign-in?signed_out=1",
+    ] {
         for _ in 0..5 {
             assert_eq!(app.client().get(path).await.status, 200, "{path}");
         }
@@ -287,7 +292,10 @@ async fn an_anonymous_visit_stores_no_session(app: &TestApp) {
     let mut forged = app.client();
     forged.cookie = Some("bioglove_csrf=abc.def".into());
     let r = forged
-        .post_raw("/sign-in", &[("csrf", "abc"), ("username", "a1"), ("password", PW)])
+        .post_raw(
+            "/sign-in",
+            &[("csrf", "abc"), ("username", "a1"), ("password", PW)],
+        )
         .await;
     assert_eq!(r.status, 403);
     c.sign_in("a1", PW).await.assert_redirect("/");
@@ -306,12 +314,11 @@ async fn a_session_ends_at_its_absolute_lifetime(app: &TestApp) {
     let signed_in_hours_ago = |hours: i64| {
         let pool = app.db.pool().clone();
         async move {
-            let (data,): (String,) =
-                sqlx::query_as("SELECT data FROM sessions WHERE user_id = $1")
-                    .bind(f.a1)
-                    .fetch_one(&pool)
-                    .await
-                    .unwrap();
+            let (data,): (String,) = sqlx::query_as("SELECT data FROM sessions WHERE user_id = $1")
+                .bind(f.a1)
+                .fetch_one(&pool)
+                .await
+                .unwrap();
             let mut v: serde_json::Value = serde_json::from_str(&data).unwrap();
             let at = bioglove::db::now_ms() - hours * 3_600_000;
             v["signed_in_at"] = serde_json::json!(at);

@@ -312,12 +312,24 @@ async fn a_strangers_guesses_never_keep_the_owner_out(app: &TestApp) {
     for i in 1..=4 {
         let xff = format!("198.51.100.{i}");
         for _ in 0..6 {
-            statuses.push(sign_in_from(app, &xff, "admin", "a wrong guess").await.status);
+            statuses.push(
+                sign_in_from(app, &xff, "admin", "a wrong guess")
+                    .await
+                    .status,
+            );
         }
     }
     // The first address had its five guesses; every other one was made to wait.
-    assert_eq!(statuses.iter().filter(|s| **s == 401).count(), 5, "{statuses:?}");
-    assert_eq!(statuses.iter().filter(|s| **s == 429).count(), 19, "{statuses:?}");
+    assert_eq!(
+        statuses.iter().filter(|s| **s == 401).count(),
+        5,
+        "{statuses:?}"
+    );
+    assert_eq!(
+        statuses.iter().filter(|s| **s == 429).count(),
+        19,
+        "{statuses:?}"
+    );
     // The owner, from a new address: told how long to wait, at most the longest delay...
     let first = sign_in_from(app, "203.0.113.9", "admin", PW).await;
     assert_eq!(first.status, 429, "{}", head(&first.body, 300));
@@ -325,7 +337,12 @@ async fn a_strangers_guesses_never_keep_the_owner_out(app: &TestApp) {
     assert!((1..=2).contains(&wait), "Retry-After {wait}");
     // ...and signed in after waiting it, although the stranger keeps guessing meanwhile.
     tokio::time::sleep(std::time::Duration::from_millis(wait * 1000 + 100)).await;
-    assert_eq!(sign_in_from(app, "198.51.100.1", "admin", "guess").await.status, 429);
+    assert_eq!(
+        sign_in_from(app, "198.51.100.1", "admin", "guess")
+            .await
+            .status,
+        429
+    );
     let again = sign_in_from(app, "203.0.113.9", "admin", PW).await;
     again.assert_redirect("/");
     // Signing in ended the back-off: the owner's other device gets in at once.
@@ -333,7 +350,10 @@ async fn a_strangers_guesses_never_keep_the_owner_out(app: &TestApp) {
         .await
         .assert_redirect("/");
     // The stranger's first address is still refused for the account.
-    assert_eq!(sign_in_from(app, "198.51.100.1", "admin", PW).await.status, 429);
+    assert_eq!(
+        sign_in_from(app, "198.51.100.1", "admin", PW).await.status,
+        429
+    );
 }
 
 mod a_strangers_guesses_never_keep_the_owner_out_both {
@@ -365,9 +385,7 @@ mod a_strangers_guesses_never_keep_the_owner_out_both {
 /// more guesses than one server would.
 async fn a_burst_split_over_two_servers_gets_no_more_than_the_limit(app: &TestApp) {
     Fixture::seed(&app.db).await;
-    let second = app
-        .another_server(|s| s.argon2_memory_kib = 8 * 1024)
-        .await;
+    let second = app.another_server(|s| s.argon2_memory_kib = 8 * 1024).await;
     let mut clients = Vec::new();
     for i in 0..16 {
         let mut c = if i % 2 == 0 {
@@ -433,7 +451,11 @@ async fn an_administrator_sees_and_clears_a_throttled_account(app: &TestApp) {
     admin.sign_in("admin", PW).await.assert_redirect("/");
     let page = admin.get("/admin/throttling").await;
     assert_eq!(page.status, 200);
-    assert!(page.body.contains("<strong>a2</strong>"), "{}", head(&page.body, 2000));
+    assert!(
+        page.body.contains("<strong>a2</strong>"),
+        "{}",
+        head(&page.body, 2000)
+    );
     assert!(page.body.contains("back-off"));
     // Clinicians may not see or clear it.
     let mut clinician = app.client();
@@ -441,7 +463,10 @@ async fn an_administrator_sees_and_clears_a_throttled_account(app: &TestApp) {
     assert_eq!(clinician.get("/admin/throttling").await.status, 403);
     assert_eq!(
         clinician
-            .post("/admin/throttling/clear", &[("what", "account"), ("name", "a2")])
+            .post(
+                "/admin/throttling/clear",
+                &[("what", "account"), ("name", "a2")]
+            )
             .await
             .status,
         403
@@ -449,11 +474,17 @@ async fn an_administrator_sees_and_clears_a_throttled_account(app: &TestApp) {
     assert_eq!(c.sign_in("a2", PW).await.status, 429);
     // Bad input changes nothing.
     let r = admin
-        .post("/admin/throttling/clear", &[("what", "everything"), ("name", "a2")])
+        .post(
+            "/admin/throttling/clear",
+            &[("what", "everything"), ("name", "a2")],
+        )
         .await;
     assert_eq!(r.status, 400);
     let r = admin
-        .post("/admin/throttling/clear", &[("what", "account"), ("name", "a2")])
+        .post(
+            "/admin/throttling/clear",
+            &[("what", "account"), ("name", "a2")],
+        )
         .await;
     r.assert_redirect("/admin/throttling");
     let page = admin.get("/admin/throttling").await;
@@ -461,7 +492,11 @@ async fn an_administrator_sees_and_clears_a_throttled_account(app: &TestApp) {
     assert!(!page.body.contains("<strong>a2</strong>"));
     c.sign_in("a2", PW).await.assert_redirect("/");
     assert_eq!(
-        count(app, "SELECT COUNT(*) FROM audit_log WHERE action = 'throttle_cleared' AND target = 'a2'").await,
+        count(
+            app,
+            "SELECT COUNT(*) FROM audit_log WHERE action = 'throttle_cleared' AND target = 'a2'"
+        )
+        .await,
         1
     );
 }
@@ -508,7 +543,10 @@ async fn account_creation_is_throttled_per_address_and_cannot_starve_sign_in(app
                 ("last_name".to_owned(), "Client".to_owned()),
                 ("institution".to_owned(), inst.clone()),
                 ("password".to_owned(), "flood password 2026".to_owned()),
-                ("password_confirm".to_owned(), "flood password 2026".to_owned()),
+                (
+                    "password_confirm".to_owned(),
+                    "flood password 2026".to_owned(),
+                ),
             ]
         }
     };
@@ -544,19 +582,40 @@ async fn account_creation_is_throttled_per_address_and_cannot_starve_sign_in(app
         statuses.push(t.await.unwrap());
     }
     signed_in.assert_redirect("/");
-    assert_eq!(statuses.iter().filter(|s| **s == 409).count(), 10, "{statuses:?}");
-    assert_eq!(statuses.iter().filter(|s| **s == 429).count(), 14, "{statuses:?}");
+    assert_eq!(
+        statuses.iter().filter(|s| **s == 409).count(),
+        10,
+        "{statuses:?}"
+    );
+    assert_eq!(
+        statuses.iter().filter(|s| **s == 429).count(),
+        14,
+        "{statuses:?}"
+    );
     // Refused: even a new, valid account from that address, with a clear message.
     let new = fields("fresh.name")();
     let pairs: Vec<(&str, &str)> = new.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
     let r = post_from(app, "192.0.2.66", "/register", &pairs).await;
     assert_eq!(r.status, 429);
-    assert!(r.body.contains("Too many accounts created from your address"));
-    assert!(bioglove::db::users::find_by_username(&app.db, "fresh.name").await.unwrap().is_none());
+    assert!(
+        r.body
+            .contains("Too many accounts created from your address")
+    );
+    assert!(
+        bioglove::db::users::find_by_username(&app.db, "fresh.name")
+            .await
+            .unwrap()
+            .is_none()
+    );
     // Another address may still create it.
     let r = post_from(app, "192.0.2.67", "/register", &pairs).await;
     assert_eq!(r.status, 200, "{}", head(&r.body, 300));
-    assert!(bioglove::db::users::find_by_username(&app.db, "fresh.name").await.unwrap().is_some());
+    assert!(
+        bioglove::db::users::find_by_username(&app.db, "fresh.name")
+            .await
+            .unwrap()
+            .is_some()
+    );
 }
 
 mod account_creation_is_throttled_per_address_and_cannot_starve_sign_in_both {

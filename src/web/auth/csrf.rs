@@ -106,7 +106,11 @@ pub async fn verify_csrf(State(state): State<AppState>, mut req: Request, next: 
         check(req, next, from_cookie).await
     };
     if let Some(t) = new_cookie {
-        let secure = if state.settings.secure_cookies { "; Secure" } else { "" };
+        let secure = if state.settings.secure_cookies {
+            "; Secure"
+        } else {
+            ""
+        };
         let c = format!(
             "{CSRF_COOKIE}={}; Path=/; HttpOnly; SameSite=Lax{secure}",
             cookie_value(key, &t)

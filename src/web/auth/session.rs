@@ -1,10 +1,10 @@
 //! What a signed-in session holds, and the layer that turns it into the request's user.
 
 use super::csrf;
-use crate::web::state::AppState;
 use crate::db::users::{self, User};
 use crate::web::error::AppError;
 use crate::web::htmx;
+use crate::web::state::AppState;
 use axum::extract::{Request, State};
 use axum::http::{Extensions, StatusCode};
 use axum::middleware::Next;

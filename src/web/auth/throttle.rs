@@ -17,9 +17,9 @@
 //! takes its count back.
 
 use crate::config::Settings;
+use crate::db::Db;
 use crate::db::audit::network_of;
 use crate::db::throttle::{self, Subject, Turn};
-use crate::db::Db;
 
 /// An attempt refused before its password was checked.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -167,7 +167,10 @@ mod tests {
     #[test]
     fn the_message_says_how_long_to_wait() {
         let r = Refused { retry_after_s: 45 };
-        assert!(r.message("failed sign-in attempts").contains("Wait 45 seconds"));
+        assert!(
+            r.message("failed sign-in attempts")
+                .contains("Wait 45 seconds")
+        );
         let r = Refused { retry_after_s: 800 };
         assert!(r.message("x").contains("Wait 14 minutes"));
     }

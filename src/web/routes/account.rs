@@ -146,8 +146,10 @@ async fn change(
         Err(refused) => {
             let mut r = fail(ctx, refused.message("wrong passwords"));
             *r.status_mut() = StatusCode::TOO_MANY_REQUESTS;
-            r.headers_mut()
-                .insert(header::RETRY_AFTER, HeaderValue::from(refused.retry_after_s));
+            r.headers_mut().insert(
+                header::RETRY_AFTER,
+                HeaderValue::from(refused.retry_after_s),
+            );
             return Ok(r);
         }
     };

@@ -113,8 +113,9 @@ async fn user_rows(state: &AppState, me: &User, q: &UsersQuery) -> Result<Vec<Us
         .into_iter()
         .map(|u| UserRow {
             id: u.id,
-            name: u.full_name(),
-            institution: u.institution_name.clone().unwrap_or_default(),
+            // Names from before the rules refused hidden characters are shown with them visible.
+            name: views::visible(&u.full_name()),
+            institution: views::visible(&u.institution_name.clone().unwrap_or_default()),
             is_admin: u.is_admin,
             is_active: u.is_active,
             must_change: u.must_change_password,

@@ -93,7 +93,14 @@ async fn sign_in(
         ));
     }
     let invalid = "Invalid username or password";
-    let user = match sign_in::check(&state, &typed, &f.password, &ip, Via::Page).await? {
+    let outcome = sign_in::check(&state, &typed, &f.password, &ip, Via::Page).await?;
+    // A name longer than any account's is not shown back.
+    let typed = if typed.chars().count() > forms::MAX_NAME_CHARS {
+        String::new()
+    } else {
+        typed
+    };
+    let user = match outcome {
         Outcome::SignedIn(u) => u,
         Outcome::Throttled(refused) => {
             let mut r = sign_in_error(
@@ -102,12 +109,19 @@ async fn sign_in(
                 StatusCode::TOO_MANY_REQUESTS,
                 &refused.message("failed sign-in attempts"),
             );
-            r.headers_mut()
-                .insert(header::RETRY_AFTER, HeaderValue::from(refused.retry_after_s));
+            r.headers_mut().insert(
+                header::RETRY_AFTER,
+                HeaderValue::from(refused.retry_after_s),
+            );
             return Ok(r);
         }
         Outcome::UnknownUser | Outcome::WrongPassword => {
-            return Ok(sign_in_error(ctx, &typed, StatusCode::UNAUTHORIZED, invalid));
+            return Ok(sign_in_error(
+                ctx,
+                &typed,
+                StatusCode::UNAUTHORIZED,
+                invalid,
+            ));
         }
         Outcome::Inactive => {
             return Ok(sign_in_error(
@@ -264,12 +278,17 @@ async fn register(
             vec![refused.message("accounts created from your address")],
             StatusCode::TOO_MANY_REQUESTS,
         );
-        r.headers_mut()
-            .insert(header::RETRY_AFTER, HeaderValue::from(refused.retry_after_s));
+        r.headers_mut().insert(
+            header::RETRY_AFTER,
+            HeaderValue::from(refused.retry_after_s),
+        );
         return Ok(r);
     }
     // The cheap check first: a taken name costs no hash (the insert below still decides).
-    if users::find_by_username(&state.db, &username).await?.is_some() {
+    if users::find_by_username(&state.db, &username)
+        .await?
+        .is_some()
+    {
         return Ok(fail(
             ctx,
             vec!["Username already exists".into()],

@@ -35,7 +35,9 @@ pub fn content_disposition(name: &str, ext: &str, fallback: &str) -> String {
     let ascii = safe_file_name(name, ext, fallback);
     let real: String = name
         .chars()
-        .filter(|c| !c.is_control() && !matches!(c, '/' | '\\'))
+        // Controls, bidi overrides and invisible characters would make the saved name read as
+        // another one (`bioglove_wire::text::is_hidden`).
+        .filter(|c| !bioglove_wire::text::is_hidden(*c) && !matches!(c, '/' | '\\'))
         .take(120)
         .collect();
     let real = real.trim();
@@ -79,6 +81,14 @@ mod tests {
             "attachment; filename=\"Jos___ x____.._a.txt\"; filename*=UTF-8''Jos%C3%A9%22%3B%20x%3D..a.txt"
         );
         assert!(disposition("").ends_with("filename=\"raw-log.txt\""));
+        // A bidi override (it would show "P-001txt.exe" as "P-001exe.txt") or an invisible
+        // character never reaches `filename*`.
+        let d = disposition("Paciente\u{202E}exe.\u{200B}ção");
+        assert!(!d.contains("%E2%80%AE") && !d.contains("%E2%80%8B"), "{d}");
+        assert!(
+            d.ends_with("filename*=UTF-8''Pacienteexe.%C3%A7%C3%A3o.txt"),
+            "{d}"
+        );
     }
 
     #[test]

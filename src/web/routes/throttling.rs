@@ -23,12 +23,10 @@ use serde::Deserialize;
 
 /// Routes of this area.
 pub fn router() -> Router<AppState> {
-    Router::new()
-        .route("/admin/throttling", get(page))
-        .route(
-            "/admin/throttling/clear",
-            post(clear).get(|| async { see_other("/admin/throttling") }),
-        )
+    Router::new().route("/admin/throttling", get(page)).route(
+        "/admin/throttling/clear",
+        post(clear).get(|| async { see_other("/admin/throttling") }),
+    )
 }
 
 /// One throttled account or address as listed.
