@@ -93,7 +93,14 @@ async fn sign_in(
         ));
     }
     let invalid = "Invalid username or password";
-    let user = match sign_in::check(&state, &typed, &f.password, &ip, Via::Page).await? {
+    let outcome = sign_in::check(&state, &typed, &f.password, &ip, Via::Page).await?;
+    // A name longer than any account's is not shown back.
+    let typed = if typed.chars().count() > forms::MAX_NAME_CHARS {
+        String::new()
+    } else {
+        typed
+    };
+    let user = match outcome {
         Outcome::SignedIn(u) => u,
         Outcome::Throttled(refused) => {
             let mut r = sign_in_error(
