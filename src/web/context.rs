@@ -12,6 +12,8 @@ use tower_sessions::Session;
 /// The signed-in user as the navigation bar shows them.
 #[derive(Clone, Debug)]
 pub struct NavUser {
+    /// The account's id (the evaluation page's outbox belongs to it).
+    pub id: i64,
     /// Full name.
     pub name: String,
     /// Administrator.
@@ -62,6 +64,7 @@ impl<S: Send + Sync> FromRequestParts<S> for Ctx {
         let csrf = csrf_token(&session).await?;
         let flash = take_flash(&session).await?;
         let user = parts.extensions.get::<CurrentUser>().map(|u| NavUser {
+            id: u.0.id,
             name: u.0.full_name(),
             is_admin: u.0.is_admin,
             institution: u.0.institution_name.clone(),

@@ -6,18 +6,37 @@ use axum::http::{HeaderValue, header};
 use axum::middleware::Next;
 use axum::response::Response;
 
-const CSP: &str = "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; \
-    connect-src 'self'; object-src 'none'; base-uri 'none'; frame-ancestors 'none'; form-action 'self'";
+/// `'wasm-unsafe-eval'` lets the evaluation page compile its WebAssembly module (served by this
+/// origin); it allows no JavaScript `eval`.
+const CSP: &str = "default-src 'self'; script-src 'self' 'wasm-unsafe-eval'; style-src 'self'; \
+    img-src 'self' data:; connect-src 'self'; object-src 'none'; base-uri 'none'; \
+    frame-ancestors 'none'; form-action 'self'";
+
+/// The evaluation page also talks to the serial bridge (`bioglove bridge`), which listens on
+/// loopback only; no other page may open connections beyond this origin.
+const CSP_EVALUATION: &str = "default-src 'self'; script-src 'self' 'wasm-unsafe-eval'; \
+    style-src 'self'; img-src 'self' data:; \
+    connect-src 'self' ws://127.0.0.1:* ws://localhost:* ws://[::1]:*; object-src 'none'; \
+    base-uri 'none'; frame-ancestors 'none'; form-action 'self'";
+
+/// Path of the evaluation page.
+const EVALUATION_PAGE: &str = "/evaluations/new";
 
 /// Adds the security headers to every response; pages (not static files) are never cached,
 /// since they show patient data.
 pub async fn security_headers(State(state): State<AppState>, req: Request, next: Next) -> Response {
-    let is_static = req.uri().path().starts_with("/static/");
+    let path = req.uri().path();
+    let is_static = path.starts_with("/static/") || path.starts_with("/pkg/");
+    let csp = if path == EVALUATION_PAGE {
+        CSP_EVALUATION
+    } else {
+        CSP
+    };
     let mut resp = next.run(req).await;
     let h = resp.headers_mut();
     h.insert(
         header::CONTENT_SECURITY_POLICY,
-        HeaderValue::from_static(CSP),
+        HeaderValue::from_static(csp),
     );
     h.insert(
         header::X_CONTENT_TYPE_OPTIONS,

@@ -55,6 +55,7 @@ pub fn router(state: AppState) -> Router {
     // then the headers; then the rendering of errors, which needs the id.
     Router::new()
         .route("/static/{*path}", axum::routing::get(super::assets::serve))
+        .route("/pkg/{file}", axum::routing::get(super::assets::serve_pkg))
         .nest(bioglove_wire::API_PREFIX, api)
         .route(
             &format!("{}/", bioglove_wire::API_PREFIX),

@@ -33,6 +33,20 @@
     var id = window.CSS && CSS.escape ? CSS.escape(t.id) : t.id;
     document.querySelectorAll('input[data-tz-of="' + id + '"]').forEach(offsetOfDate);
   });
+  // Signing out with evaluations still in this browser's outbox asks first; they are kept either
+  // way and sent when this user signs in again.
+  document.addEventListener('submit', function (e) {
+    var form = e.target;
+    if (!form || !form.hasAttribute('data-outbox-user') || form.getAttribute('data-confirmed') === '1') { return; }
+    e.preventDefault();
+    var go = function () { form.setAttribute('data-confirmed', '1'); form.submit(); };
+    import('/static/js/outbox.js')
+      .then(function (m) { return m.unsentCount(form.getAttribute('data-outbox-user')); })
+      .then(function (n) {
+        if (n === 0 || window.confirm(n + (n === 1 ? ' evaluation has' : ' evaluations have') +
+            ' not reached the server yet. They stay in this browser and are sent when you sign in here again. Sign out anyway?')) { go(); }
+      }, go);
+  }, true);
   document.addEventListener('DOMContentLoaded', function () { localise(document); });
   document.addEventListener('htmx:afterSettle', function (e) { localise(e.target); });
 })();

@@ -1,32 +1,11 @@
 //! Headless Chromium signs in, filters the table live, discards an evaluation; screenshots are
 //! kept under `$CARGO_TARGET_TMPDIR/screenshots/` as artifacts.
 
+use crate::chrome::{Browser, assert_accessible, screenshots};
 use crate::common::*;
 use bioglove::db::evaluations::{self, Scope};
-use fantoccini::{ClientBuilder, Locator};
-use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use fantoccini::Locator;
 use std::time::Duration;
-
-fn find_chromedriver() -> Option<PathBuf> {
-    if let Ok(p) = std::env::var("CHROMEDRIVER") {
-        return Some(PathBuf::from(p));
-    }
-    std::env::var_os("PATH")?
-        .to_str()?
-        .split(':')
-        .map(|d| PathBuf::from(d).join("chromedriver"))
-        .find(|p| p.is_file())
-}
-
-struct Driver(Child);
-
-impl Drop for Driver {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 async fn summary_contains(c: &fantoccini::Client, text: &str) -> bool {
     for _ in 0..100 {
@@ -42,15 +21,9 @@ async fn summary_contains(c: &fantoccini::Client, text: &str) -> bool {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn chromium_signs_in_filters_and_discards() {
-    let Some(driver_path) = find_chromedriver() else {
-        assert!(
-            std::env::var("CI").map_or(true, |v| v != "true"),
-            "chromedriver not found in CI"
-        );
-        eprintln!("skipped: chromedriver not found (set CHROMEDRIVER or install chromium-driver)");
+    let Some(browser) = Browser::start().await else {
         return;
     };
-    let chrome = std::env::var("CHROME").unwrap_or_else(|_| "/usr/bin/chromium".into());
     let app = TestApp::spawn(Engine::Sqlite).await.unwrap();
     let f = Fixture::seed(&app.db).await;
     for i in 0..40 {
@@ -66,50 +39,12 @@ async fn chromium_signs_in_filters_and_discards() {
         .await;
     }
 
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let _driver = Driver(
-        Command::new(&driver_path)
-            .arg(format!("--port={port}"))
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("start chromedriver"),
-    );
-    let profile = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("chrome-{}", bioglove::random::hex::<4>()));
-    let caps: serde_json::Map<String, serde_json::Value> = serde_json::from_value(serde_json::json!({
-        "goog:chromeOptions": {
-            "binary": chrome,
-            "args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--no-first-run",
-                     "--disable-background-networking", "--disable-component-update", "--disable-sync", "--disable-quic",
-                     "--window-size=1280,800", format!("--user-data-dir={}", profile.display())]
-        }
-    }))
-    .unwrap();
-    let mut client = None;
-    for _ in 0..50 {
-        match ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new())
-            .capabilities(caps.clone())
-            .connect(&format!("http://127.0.0.1:{port}"))
-            .await
-        {
-            Ok(c) => {
-                client = Some(c);
-                break;
-            }
-            Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
-        }
-    }
-    let c = client.expect("connect to chromedriver");
-    let shots = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("screenshots");
-    std::fs::create_dir_all(&shots).unwrap();
+    let c = browser.client.clone();
+    let shots = screenshots();
 
     c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
     std::fs::write(shots.join("1-sign-in.png"), c.screenshot().await.unwrap()).unwrap();
+    assert_accessible(&c, "sign-in").await;
     sign_in(&c, "a1").await;
     assert!(
         summary_contains(&c, "46 evaluations").await,
@@ -127,6 +62,13 @@ async fn chromium_signs_in_filters_and_discards() {
         c.screenshot().await.unwrap(),
     )
     .unwrap();
+    assert_accessible(&c, "evaluations").await;
+    c.goto(&format!("{}/account/password", app.base))
+        .await
+        .unwrap();
+    assert_accessible(&c, "change password").await;
+    c.goto(&format!("{}/evaluations", app.base)).await.unwrap();
+    assert!(summary_contains(&c, "46 evaluations").await);
 
     let url_before = c.current_url().await.unwrap();
     c.find(Locator::Id("f-patient"))
@@ -229,6 +171,7 @@ async fn chromium_signs_in_filters_and_discards() {
         c.screenshot().await.unwrap(),
     )
     .unwrap();
+    assert_accessible(&c, "evaluation detail").await;
 
     // The administrator sees the discarded evaluation greyed.
     c.set_window_size(1280, 800).await.unwrap();
@@ -266,9 +209,13 @@ async fn chromium_signs_in_filters_and_discards() {
         c.screenshot().await.unwrap(),
     )
     .unwrap();
+    assert_accessible(&c, "admin evaluations").await;
+    for page in ["/admin/users", "/admin/institutions", "/admin/audit"] {
+        c.goto(&format!("{}{page}", app.base)).await.unwrap();
+        assert_accessible(&c, page).await;
+    }
 
-    c.close().await.unwrap();
-    let _ = std::fs::remove_dir_all(&profile);
+    browser.close().await;
     app.finish().await;
     eprintln!("screenshots in {}", shots.display());
 }

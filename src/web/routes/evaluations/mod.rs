@@ -3,10 +3,12 @@
 //!
 //! - [`query`]: the filter as the query string sends it;
 //! - [`views`]: the table, its rows and the pages;
-//! - [`admin`]: the administrators' table, re-validation and deletion.
+//! - [`admin`]: the administrators' table, re-validation and deletion;
+//! - [`record`]: the evaluation page, where a new evaluation is measured.
 
 pub mod admin;
 pub mod query;
+pub mod record;
 pub mod views;
 
 use super::download::content_disposition;
@@ -36,6 +38,7 @@ use views::{DetailPage, ResultsPartial, Table, list_response};
 pub fn router() -> Router<AppState> {
     Router::new()
         .route("/evaluations", get(list))
+        .route("/evaluations/new", get(record::page))
         .route("/evaluations/{id}", get(detail))
         .route(
             "/evaluations/{id}/discard",

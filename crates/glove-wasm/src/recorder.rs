@@ -1,0 +1,444 @@
+//! An evaluation being recorded, in plain Rust (no JavaScript types, so the host tests run it):
+//! bytes from any glove source → [`Decoder`] → [`EvaluationSession`]; what the page shows; the
+//! upload built from the wire crate's [`EvaluationUpload`].
+
+use bioglove_core::protocol::{Decoder, DecoderStats, Event};
+use bioglove_core::rawlog::{LogDateTime, ParseLimits, RawLogReader};
+use bioglove_core::session::{
+    EvaluationSession, EvaluationSetup, LiveView, Maxima, Methodology, Pair, PairMode,
+    SessionStats, Targets, Warning,
+};
+use bioglove_core::wrist::{HeadingSource, Mounting};
+use bioglove_core::{ImuId, Limb, Placement};
+use bioglove_wire::{EvaluationUpload, FieldError, MovementTargets};
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// The client name and version sent as `client_version`.
+pub const CLIENT_VERSION: &str = concat!("bioglove-web/", env!("CARGO_PKG_VERSION"));
+
+/// What the start dialog sends: the API's field names.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Start {
+    /// Pseudonymous patient code.
+    pub patient_id: String,
+    /// `left` or `right`.
+    pub limb: Limb,
+    /// `top` or `palm`.
+    pub sensor_position: Placement,
+    /// The user's targets (`GET /api/v1/preferences`); the defaults when absent.
+    #[serde(default)]
+    pub targets: Option<MovementTargets>,
+}
+
+/// What the page draws after each batch of bytes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct View {
+    /// Values, modes and percentages of the four measurements.
+    pub live: LiveView,
+    /// The running maxima.
+    pub maxima: Maxima,
+    /// The targets of "% of target", by movement (the preferences' names).
+    pub targets: MovementTargets,
+    /// The warnings that apply now, with the words to show.
+    pub warnings: Vec<ShownWarning>,
+    /// The session's counters.
+    pub stats: SessionStats,
+    /// The decoder's counters since the start.
+    pub decoder: DecoderStats,
+    /// Forearm and hand segment orientations (segment → earth, NWU) as `[w, x, y, z]`, for the
+    /// 3D view; `None` before both IMUs have reported.
+    pub segments: Option<[[f64; 4]; 2]>,
+    /// Hand minus forearm angular rate about the flexion axis, °/s (the rigidity signal).
+    pub flexion_rate_dps: Option<f64>,
+    /// Bytes of raw log written so far.
+    pub raw_log_bytes: usize,
+}
+
+/// A warning and its text.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ShownWarning {
+    /// The session's warning.
+    #[serde(flatten)]
+    pub warning: Warning,
+    /// What it means for the clinician.
+    pub message: String,
+}
+
+/// The text of a warning.
+pub fn warning_text(w: &Warning) -> String {
+    match w {
+        Warning::PronationArmRollOutOfRange => {
+            "Arm roll outside 60–120°: pronation/supination may be wrong; hold the forearm \
+             horizontal, thumb up."
+                .into()
+        }
+        Warning::PronationForearmNearVertical { heading } => match heading {
+            HeadingSource::Held => {
+                "Forearm near vertical: pronation keeps the heading from before.".into()
+            }
+            _ => "Forearm near vertical: pronation counts from the pose it came up in.".into(),
+        },
+        Warning::GimbalLock => "A pitch beyond ±80°: flexion and deviation are approximate.".into(),
+        Warning::FramesDropped { total } => {
+            format!(
+                "Frames lost ({total} since the start): check the glove's distance and battery."
+            )
+        }
+        Warning::MagneticDisturbance { imu } => format!(
+            "Magnetic field anomaly at the {} sensor: keep metal and magnets away; headings rely \
+             on the gyroscope meanwhile.",
+            match imu {
+                ImuId::Hand => "hand",
+                ImuId::Arm => "forearm",
+            }
+        ),
+        Warning::SamplesRejected { total } => {
+            format!("{total} samples with invalid numbers were refused.")
+        }
+    }
+}
+
+/// Parses a measurement button's name (`flexion_extension`, `pronation_supination`,
+/// `radial_ulnar`, `rigidity`).
+pub fn parse_pair(name: &str) -> Result<Pair, String> {
+    serde_json::from_value(serde_json::Value::String(name.to_owned()))
+        .map_err(|_| format!("unknown measurement {name:?}"))
+}
+
+/// The wire crate's rules on a patient ID, alone (the start dialog checks it before recording).
+pub fn patient_id_errors(patient_id: &str) -> Vec<FieldError> {
+    let probe = EvaluationUpload {
+        uuid: "00000000-0000-4000-8000-000000000000".into(),
+        patient_id: patient_id.to_owned(),
+        date_time: "2026-01-01T00:00:00Z".into(),
+        max_flexion: 0.0,
+        max_extension: 0.0,
+        max_pronation: 0.0,
+        max_supination: 0.0,
+        max_radial_deviation: 0.0,
+        max_ulnar_deviation: 0.0,
+        max_rigidity_improvement: 0.0,
+        limb: Limb::Right,
+        sensor_position: Placement::Top,
+        methodology: Methodology::Active,
+        notes: None,
+        algorithm: "x".into(),
+        client_version: "x".into(),
+    };
+    probe
+        .validate()
+        .err()
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|e| e.field == "patient_id")
+        .collect()
+}
+
+/// Checks an upload as the server will: JSON shape first (the field named), then the rules.
+pub fn upload_errors(json: &str) -> Vec<FieldError> {
+    match serde_json::from_str::<EvaluationUpload>(json) {
+        Ok(u) => u.validate().err().unwrap_or_default(),
+        Err(e) => vec![FieldError::new("body", e.to_string())],
+    }
+}
+
+/// An evaluation being recorded.
+pub struct Recorder {
+    start: Start,
+    started_unix_ms: i64,
+    session: EvaluationSession,
+    decoder: Decoder,
+    events: Vec<Event>,
+    mounting: Mounting,
+    last_gyro_dps: [Option<Vector3<f64>>; 2],
+}
+
+impl Recorder {
+    /// Starts recording at `started_unix_ms`; refuses a setup the server would refuse.
+    pub fn new(start: Start, started_unix_ms: i64) -> Result<Recorder, String> {
+        if let Some(e) = patient_id_errors(&start.patient_id).first() {
+            return Err(format!("Patient ID {}", e.message));
+        }
+        let mut setup =
+            EvaluationSetup::new(start.patient_id.clone(), start.limb, start.sensor_position);
+        if let Some(t) = start.targets {
+            setup.targets = Targets::from(t);
+        }
+        let session = EvaluationSession::new(setup, started_unix_ms).map_err(|e| e.to_string())?;
+        Ok(Recorder {
+            mounting: Mounting::new(start.limb, start.sensor_position),
+            start,
+            started_unix_ms,
+            session,
+            decoder: Decoder::new(),
+            events: Vec::new(),
+            last_gyro_dps: [None; 2],
+        })
+    }
+
+    /// Rebuilds an interrupted evaluation from the raw log kept so far: every record's sample
+    /// goes through a new session, so maxima and warnings come back as they were (the
+    /// measurement buttons come back live). Returns the recorder and the records replayed.
+    pub fn resume(
+        start: Start,
+        started_unix_ms: i64,
+        raw_log: &[u8],
+    ) -> Result<(Recorder, usize), String> {
+        let mut rec = Recorder::new(start, started_unix_ms)?;
+        let limits = ParseLimits {
+            max_bytes: raw_log.len().max(ParseLimits::DEFAULT.max_bytes),
+            ..ParseLimits::DEFAULT
+        };
+        let reader = RawLogReader::new(raw_log, &limits).map_err(|e| e.to_string())?;
+        let mut n = 0;
+        for record in reader {
+            let record = record.map_err(|e| format!("raw log record {}: {e}", n + 1))?;
+            rec.note_gyro(record.sample.imu, record.sample.gyro_dps);
+            rec.session.push(&record.sample);
+            n += 1;
+        }
+        Ok((rec, n))
+    }
+
+    /// Feeds bytes received at `t_s` (seconds since the start); returns the frames decoded.
+    pub fn push(&mut self, bytes: &[u8], t_s: f64) -> usize {
+        self.events.clear();
+        self.decoder.push(bytes, t_s, &mut self.events);
+        let mut frames = 0;
+        for i in 0..self.events.len() {
+            let event = self.events[i];
+            if let Event::Sample(s) = &event {
+                frames += 1;
+                self.note_gyro(s.imu, s.gyro_dps);
+            }
+            self.session.push_event(&event);
+        }
+        frames
+    }
+
+    fn note_gyro(&mut self, imu: ImuId, gyro_dps: Vector3<f64>) {
+        self.last_gyro_dps[imu.index()] = Some(self.mounting.vector_to_segment(imu, &gyro_dps));
+    }
+
+    /// A new connection: the bytes that follow do not continue the ones before.
+    pub fn reset_decoder(&mut self) {
+        self.decoder.reset();
+    }
+
+    /// Presses a measurement button; returns its new mode.
+    pub fn toggle(&mut self, pair: Pair) -> PairMode {
+        self.session.toggle(pair)
+    }
+
+    /// Takes the current pose as neutral.
+    pub fn set_neutral(&mut self) -> Result<(), String> {
+        self.session
+            .set_neutral()
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    }
+
+    /// New targets (the preferences changed).
+    pub fn set_targets(&mut self, targets: MovementTargets) -> Result<(), String> {
+        self.session
+            .set_targets(Targets::from(targets))
+            .map_err(|e| e.to_string())
+    }
+
+    /// What the page shows now.
+    pub fn view(&self) -> View {
+        let stats = self.session.stats();
+        let segments = (stats.hand_samples > 0 && stats.arm_samples > 0).then(|| {
+            let s = self.mounting.segments(
+                &self.session.orientation(ImuId::Hand),
+                &self.session.orientation(ImuId::Arm),
+            );
+            [quat(&s.arm), quat(&s.hand)]
+        });
+        let flexion_rate_dps = match self.last_gyro_dps {
+            [Some(h), Some(a)] => Some(h.x - a.x),
+            _ => None,
+        };
+        View {
+            live: self.session.live(),
+            maxima: self.session.maxima(),
+            targets: self.session.setup().targets.into(),
+            warnings: self
+                .session
+                .warnings()
+                .into_iter()
+                .map(|warning| ShownWarning {
+                    message: warning_text(&warning),
+                    warning,
+                })
+                .collect(),
+            stats,
+            decoder: self.decoder.stats(),
+            segments,
+            flexion_rate_dps,
+            raw_log_bytes: self.session.raw_log().len(),
+        }
+    }
+
+    /// The raw log written so far.
+    pub fn raw_log(&self) -> &[u8] {
+        self.session.raw_log()
+    }
+
+    /// The upload as the session stands (the finish dialog edits it before it is sent).
+    pub fn draft(&self, uuid: &str) -> EvaluationUpload {
+        let done = self.session.finish(Methodology::Active, uuid);
+        let r = done.record;
+        let method = self.session.setup().method.name();
+        let filter = self.session.setup().filter.name();
+        EvaluationUpload {
+            uuid: uuid.to_owned(),
+            patient_id: r.patient_id,
+            date_time: LogDateTime::from_unix_s(self.started_unix_ms.div_euclid(1000))
+                .map(|d| d.to_rfc3339())
+                .unwrap_or_default(),
+            max_flexion: round2(r.max_flexion),
+            max_extension: round2(r.max_extension),
+            max_pronation: round2(r.max_pronation),
+            max_supination: round2(r.max_supination),
+            max_radial_deviation: round2(r.max_radial_deviation),
+            max_ulnar_deviation: round2(r.max_ulnar_deviation),
+            max_rigidity_improvement: round2(r.max_rigidity_improvement),
+            limb: self.start.limb,
+            sensor_position: self.start.sensor_position,
+            methodology: r.methodology,
+            notes: None,
+            algorithm: format!("{filter}/{method}"),
+            client_version: CLIENT_VERSION.to_owned(),
+        }
+    }
+}
+
+/// Two decimals: what the dialog shows is what is sent.
+fn round2(x: f64) -> f64 {
+    (x * 100.0).round() / 100.0
+}
+
+fn quat(q: &UnitQuaternion<f64>) -> [f64; 4] {
+    [q.w, q.i, q.j, q.k]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bioglove_sim::{Scenario, SimConfig, simulate};
+
+    fn start() -> Start {
+        Start {
+            patient_id: "P-0042".into(),
+            limb: Limb::Right,
+            sensor_position: Placement::Top,
+            targets: None,
+        }
+    }
+
+    fn recorded(scenario: &str) -> (Recorder, bioglove_sim::Simulation) {
+        let sim = simulate(&Scenario::by_name(scenario).unwrap(), &SimConfig::ideal(3)).unwrap();
+        let mut rec = Recorder::new(start(), 1_765_000_000_000).unwrap();
+        for n in &sim.notifications {
+            rec.push(&n.bytes, n.receive_t_s);
+        }
+        (rec, sim)
+    }
+
+    #[test]
+    fn maxima_follow_the_simulators_truth() {
+        let (rec, sim) = recorded("flexion_palm_down");
+        let truth = sim
+            .truth
+            .iter()
+            .map(|r| r.flexion_extension_deg)
+            .fold(0.0_f64, f64::max);
+        let view = rec.view();
+        assert!(truth > 70.0);
+        assert!(
+            (view.maxima.flexion_deg - truth).abs() < 4.0,
+            "page {} vs truth {truth}",
+            view.maxima.flexion_deg
+        );
+        assert!(view.segments.is_some());
+        assert_eq!(view.raw_log_bytes, rec.raw_log().len());
+        assert_eq!(
+            view.decoder.frames,
+            view.stats.hand_samples + view.stats.arm_samples
+        );
+    }
+
+    #[test]
+    fn a_resumed_recording_has_the_same_maxima_and_records() {
+        let (rec, _) = recorded("flexion_palm_down");
+        let (back, n) = Recorder::resume(start(), 1_765_000_000_000, rec.raw_log()).unwrap();
+        let (a, b) = (rec.view(), back.view());
+        assert_eq!(n as u64, a.stats.hand_samples + a.stats.arm_samples);
+        assert_eq!(a.stats.pairs, b.stats.pairs);
+        assert!((a.maxima.flexion_deg - b.maxima.flexion_deg).abs() < 0.5);
+        assert!((a.maxima.extension_deg - b.maxima.extension_deg).abs() < 0.5);
+    }
+
+    #[test]
+    fn a_damaged_log_is_refused_on_resume() {
+        let err = Recorder::resume(start(), 1_765_000_000_000, b"not a raw log\n").err();
+        assert!(err.is_some());
+    }
+
+    #[test]
+    fn the_draft_passes_the_servers_rules_and_edits_are_checked() {
+        let (rec, _) = recorded("flexion_palm_down");
+        let draft = rec.draft("0b6f2d4e-3c1a-4f5e-9a7b-1c2d3e4f5a6b");
+        assert_eq!(draft.validate(), Ok(()));
+        assert_eq!(draft.algorithm, "madgwick/default");
+        assert_eq!(draft.date_time, "2025-12-06T05:46:40Z");
+        let mut json: serde_json::Value = serde_json::to_value(&draft).unwrap();
+        assert!(upload_errors(&json.to_string()).is_empty());
+        json["max_flexion"] = serde_json::json!(200.0);
+        json["patient_id"] = serde_json::json!("bad/name");
+        let fields: Vec<String> = upload_errors(&json.to_string())
+            .into_iter()
+            .map(|e| e.field)
+            .collect();
+        assert_eq!(fields, ["patient_id", "max_flexion"]);
+        json["max_flexion"] = serde_json::Value::Null;
+        assert_eq!(upload_errors(&json.to_string())[0].field, "body");
+    }
+
+    #[test]
+    fn a_bad_patient_id_does_not_start() {
+        assert!(patient_id_errors("P-0042").is_empty());
+        assert!(!patient_id_errors(" P-0042").is_empty());
+        let bad = Start {
+            patient_id: "a/b".into(),
+            ..start()
+        };
+        assert!(Recorder::new(bad, 0).is_err());
+    }
+
+    #[test]
+    fn buttons_toggle_and_names_parse() {
+        let (mut rec, _) = recorded("flexion_palm_down");
+        let pair = parse_pair("flexion_extension").unwrap();
+        assert_eq!(rec.toggle(pair), PairMode::Maximum);
+        assert_eq!(rec.toggle(pair), PairMode::Live);
+        assert_eq!(rec.view().maxima.flexion_deg, 0.0, "a new measurement");
+        assert!(parse_pair("wrist").is_err());
+        rec.set_neutral().unwrap();
+    }
+
+    #[test]
+    fn warnings_have_words() {
+        let w = Warning::FramesDropped { total: 3 };
+        assert!(warning_text(&w).contains("3"));
+        let json = serde_json::to_value(ShownWarning {
+            message: warning_text(&w),
+            warning: w,
+        })
+        .unwrap();
+        assert_eq!(json["warning"], "frames_dropped");
+    }
+}

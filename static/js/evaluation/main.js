@@ -1,0 +1,416 @@
+// The evaluation page: start dialog → glove source → live measurements → finish dialog →
+// outbox → upload. The recording itself (decoder, fusion, angles, maxima, raw log) runs in the
+// WebAssembly module (crates/glove-wasm); this script moves bytes and draws.
+import init, * as wasm from '/pkg/glove_wasm.js';
+import * as outbox from '/static/js/outbox.js';
+import { BluetoothSource, SerialSource, BridgeSource, VirtualSource } from './sources.js';
+import { uploadEvaluation, Refused } from './upload.js';
+import { renderMeasures, Chart, HandView } from './views.js';
+
+const root = document.getElementById('evaluation');
+const USER = root.dataset.user;
+const THREE_URL = document.querySelector('script[data-three]').dataset.three;
+const $ = (id) => document.getElementById(id);
+/** How often the raw log recorded so far is written to the outbox, ms. */
+const FLUSH_MS = 250;
+/** How often finished evaluations are retried while some wait, ms. */
+const RETRY_MS = 30000;
+const FIELDS = ['max_flexion', 'max_extension', 'max_pronation', 'max_supination', 'max_radial_deviation', 'max_ulnar_deviation', 'max_rigidity_improvement'];
+
+let ids = null;
+let targets = null;
+let current = null; // { entry, ev, source, offset, flushing, timer, draft }
+let chart = null;
+let hand = null;
+let frame = 0;
+let pendingSince = 0;
+let lastChartDraw = 0;
+// Figures for `bench` runs and tests: notification → screen latencies, ms (last 2000).
+const probe = { latencies: [], frames: 0 };
+window.bioglove = { probe, view: () => (current ? JSON.parse(current.ev.view()) : null), kept: () => (current ? current.entry.bytes : 0) };
+
+function pageStatus(text, kind) {
+  const el = $('page-status');
+  el.textContent = text;
+  el.className = 'notice' + (kind ? ' ' + kind : '');
+  el.hidden = !text;
+}
+
+function connStatus(text, kind) {
+  const el = $('conn-status');
+  el.textContent = text;
+  el.className = kind || '';
+}
+
+function newUuid() {
+  if (crypto.randomUUID) { return crypto.randomUUID(); }
+  const b = crypto.getRandomValues(new Uint8Array(16));
+  b[6] = (b[6] & 0x0f) | 0x40; b[8] = (b[8] & 0x3f) | 0x80;
+  const h = [...b].map((x) => x.toString(16).padStart(2, '0')).join('');
+  return h.slice(0, 8) + '-' + h.slice(8, 12) + '-' + h.slice(12, 16) + '-' + h.slice(16, 20) + '-' + h.slice(20);
+}
+
+async function fetchTargets() {
+  try {
+    const r = await fetch('/api/v1/preferences', { credentials: 'same-origin' });
+    if (r.ok) { return (await r.json()).targets; }
+  } catch (e) { /* offline: the defaults */ }
+  return null;
+}
+
+// --- start, resume ------------------------------------------------------------------------
+
+function showStart() {
+  $('record').hidden = true;
+  $('start').hidden = false;
+  $('start-form').reset();
+  $('patient_id').focus();
+}
+
+$('start-form').addEventListener('submit', async (e) => {
+  e.preventDefault();
+  const f = e.target;
+  const patient = f.patient_id.value;
+  const problem = patient === '' ? 'Enter the patient\'s pseudonymous code.' : wasm.patient_id_problem(patient);
+  $('patient_id-error').textContent = problem ? (patient === '' ? problem : 'Patient ID ' + problem) : '';
+  f.patient_id.setAttribute('aria-invalid', String(!!problem));
+  if (problem) { f.patient_id.focus(); return; }
+  const start = { patient_id: patient, limb: f.limb.value, sensor_position: f.sensor_position.value };
+  if (targets) { start.targets = targets; }
+  const started = Date.now();
+  let ev;
+  try { ev = new wasm.Evaluation(JSON.stringify(start), started); } catch (err) {
+    $('patient_id-error').textContent = String(err.message || err);
+    return;
+  }
+  const entry = { id: newUuid(), user: USER, state: 'recording', start, started_unix_ms: started, seq: 0, bytes: 0 };
+  try { await outbox.putEntry(entry); } catch (err) {
+    ev.free();
+    pageStatus('This browser cannot keep the recording (' + err.message + '): nothing was started.', 'error');
+    return;
+  }
+  beginRecording(entry, ev, 0);
+  connStatus('Not connected: choose the glove\'s source.', 'info');
+  $('connect-ble').focus();
+});
+
+function offerResume(entry) {
+  const when = new Date(entry.started_unix_ms).toLocaleString();
+  $('resume-text').textContent = 'The evaluation of ' + entry.start.patient_id + ' started ' + when + ' was interrupted (' +
+    Math.round(entry.bytes / 1024) + ' KB recorded). Resume it to go on measuring and finish it; nothing recorded is lost.';
+  $('resume').hidden = false;
+  $('resume').dataset.id = entry.id;
+  $('resume-continue').focus();
+}
+
+$('resume-continue').addEventListener('click', async () => {
+  $('resume').hidden = true;
+  const entry = await outbox.getEntry($('resume').dataset.id);
+  if (entry) { await resume(entry); } else { showStart(); }
+});
+$('resume-later').addEventListener('click', () => { $('resume').hidden = true; showStart(); });
+
+async function resume(entry) {
+  if (current) { connStatus('Finish the current evaluation before resuming another.', 'warn'); return; }
+  const log = await outbox.rawLogOf(entry.id);
+  let ev;
+  try {
+    ev = log.length ? wasm.Evaluation.resume(JSON.stringify(entry.start), entry.started_unix_ms, log)
+      : new wasm.Evaluation(JSON.stringify(entry.start), entry.started_unix_ms);
+  } catch (err) {
+    pageStatus('The interrupted recording could not be read back (' + (err.message || err) + '); it stays in the outbox.', 'error');
+    showStart();
+    return;
+  }
+  $('start').hidden = true;
+  beginRecording(entry, ev, ev.raw_log_len());
+  connStatus('Resumed (' + Math.round(log.length / 1024) + ' KB recorded before). Connect the glove to go on.', 'info');
+  $('connect-ble').focus();
+}
+
+// --- recording ------------------------------------------------------------------------------
+
+function beginRecording(entry, ev, offset) {
+  current = { entry, ev, source: null, offset, flushing: Promise.resolve(), timer: setInterval(flush, FLUSH_MS) };
+  $('start').hidden = true;
+  $('record').hidden = false;
+  $('record-patient').textContent = 'Patient ' + entry.start.patient_id;
+  $('record-limb').textContent = (entry.start.limb === 'left' ? 'Left' : 'Right') + ' wrist, sensor on the ' + (entry.start.sensor_position === 'palm' ? 'palm' : 'back of the hand');
+  if (!chart) { chart = new Chart($('chart')); }
+  if (!hand) { hand = new HandView($('three'), THREE_URL); }
+  draw();
+  refreshOutbox();
+}
+
+/** Writes the raw log recorded since the last call to the outbox (one at a time). */
+function flush() {
+  const c = current;
+  if (!c) { return Promise.resolve(); }
+  c.flushing = c.flushing.then(async () => {
+    const bytes = c.ev.raw_log_since(c.offset);
+    if (!bytes.length) { return; }
+    try {
+      c.entry = await outbox.appendChunk(c.entry.id, bytes);
+      c.offset += bytes.length;
+    } catch (err) {
+      pageStatus('Could not keep the recording in this browser: ' + err.message + '. Do not close the page.', 'error');
+    }
+  });
+  return c.flushing;
+}
+
+const events = {
+  onBytes(bytes) {
+    if (!current) { return; }
+    if (!pendingSince) { pendingSince = performance.now(); }
+    probe.frames += current.ev.push(bytes, (Date.now() - current.entry.started_unix_ms) / 1000);
+    if (!frame) { frame = requestAnimationFrame(draw); }
+  },
+  onNewConnection() { if (current) { current.ev.reset_decoder(); } },
+  onState(text, kind) { connStatus(text, kind); },
+};
+
+function draw() {
+  frame = 0;
+  if (!current) { return; }
+  const view = JSON.parse(current.ev.view());
+  renderMeasures(view);
+  const now = performance.now();
+  chart.push((Date.now() - current.entry.started_unix_ms) / 1000, view);
+  chart.showRate(view.live.rigidity.mode === 'live');
+  if (now - lastChartDraw > 100) { chart.draw(); lastChartDraw = now; }
+  hand.show(view.segments);
+  if (pendingSince) {
+    probe.latencies.push(performance.now() - pendingSince);
+    if (probe.latencies.length > 2000) { probe.latencies.shift(); }
+    pendingSince = 0;
+  }
+}
+
+async function connectWith(makeSource) {
+  if (!current) { return; }
+  if (current.source) { current.source.close(); current.source = null; }
+  const source = makeSource();
+  try {
+    await source.connect();
+    current.source = source;
+    $('disconnect').disabled = false;
+  } catch (err) {
+    source.close();
+    const cancelled = err && err.name === 'NotFoundError';
+    connStatus(cancelled ? 'No glove was chosen.' : String(err.message || err), cancelled ? 'warn' : 'error');
+  }
+}
+
+$('connect-ble').addEventListener('click', () => connectWith(() => new BluetoothSource(ids, events)));
+$('connect-serial').addEventListener('click', () => connectWith(() => new SerialSource(events)));
+$('connect-bridge').addEventListener('click', () => connectWith(() => new BridgeSource($('bridge-url').value.trim(), events)));
+$('connect-virtual').addEventListener('click', () => connectWith(() => new VirtualSource(wasm, $('scenario').value, current.entry.start, events)));
+$('disconnect').addEventListener('click', () => {
+  if (current && current.source) { current.source.close(); current.source = null; }
+  $('disconnect').disabled = true;
+  connStatus('Disconnected. The recording is kept; connect again to go on.', 'info');
+});
+
+document.querySelectorAll('[data-toggle]').forEach((b) => b.addEventListener('click', () => {
+  if (!current) { return; }
+  current.ev.toggle(b.dataset.toggle);
+  draw();
+}));
+
+$('set-neutral').addEventListener('click', () => {
+  if (!current) { return; }
+  try {
+    current.ev.set_neutral();
+    connStatus('Neutral set: forearm thumb-up and the wrist straight read 0° now.', 'ok');
+  } catch (err) {
+    connStatus('No orientation yet: connect the glove first.', 'warn');
+  }
+});
+
+window.addEventListener('pagehide', () => { flush(); });
+
+// --- finish dialog --------------------------------------------------------------------------
+
+$('finish').addEventListener('click', async () => {
+  if (!current) { return; }
+  await flush();
+  const d = JSON.parse(current.ev.draft(current.entry.id));
+  current.draft = d;
+  const f = $('finish-form');
+  for (const name of FIELDS) { f.elements[name].value = String(d[name]); f.elements[name].removeAttribute('aria-invalid'); }
+  f.elements.methodology.value = d.methodology;
+  f.elements.patient_id.value = d.patient_id;
+  f.elements.notes.value = current.notes || '';
+  $('finish-errors').textContent = '';
+  $('finish-dialog').showModal();
+});
+
+/** The upload from the dialog, or null (with the errors shown) when the server would refuse it. */
+function formUpload() {
+  const f = $('finish-form');
+  const d = { ...current.draft };
+  const errors = [];
+  for (const name of FIELDS) {
+    const text = f.elements[name].value.trim();
+    d[name] = Number(text);
+    if (text === '' || !isFinite(d[name])) { errors.push({ field: name, message: 'must be a number' }); }
+  }
+  d.methodology = f.elements.methodology.value;
+  d.patient_id = f.elements.patient_id.value;
+  const notes = f.elements.notes.value;
+  if (notes.trim()) { d.notes = notes; } else { delete d.notes; }
+  if (!errors.length) { errors.push(...JSON.parse(wasm.upload_errors(JSON.stringify(d)))); }
+  for (const el of f.querySelectorAll('input, textarea')) { el.removeAttribute('aria-invalid'); }
+  if (errors.length) {
+    for (const e of errors) { if (f.elements[e.field]) { f.elements[e.field].setAttribute('aria-invalid', 'true'); } }
+    $('finish-errors').textContent = errors.map((e) => labelOf(e.field) + ' ' + e.message).join('. ') + '.';
+    const first = errors.find((e) => f.elements[e.field]);
+    if (first) { f.elements[first.field].focus(); }
+    return null;
+  }
+  current.notes = notes;
+  return d;
+}
+
+function labelOf(field) {
+  const input = $('finish-form').elements[field];
+  const label = input && document.querySelector('label[for="' + input.id + '"]');
+  return label ? label.textContent : field;
+}
+
+$('finish-dismiss').addEventListener('click', () => $('finish-dialog').close());
+
+$('finish-continue').addEventListener('click', async () => {
+  const up = formUpload();
+  if (!up) { return; }
+  up.uuid = newUuid();
+  await flush();
+  const e = current.entry;
+  await outbox.copyAs(e.id, { id: up.uuid, user: USER, state: 'ready', start: e.start, started_unix_ms: e.started_unix_ms, upload: up });
+  $('finish-dialog').close();
+  connStatus('Saved; measuring goes on.', 'ok');
+  await refreshOutbox();
+  sendAll(true);
+});
+
+$('finish-save').addEventListener('click', async () => {
+  const up = formUpload();
+  if (!up) { return; }
+  await flush();
+  const c = current;
+  const entry = { ...(await outbox.getEntry(c.entry.id)), state: 'ready', upload: up };
+  await outbox.putEntry(entry);
+  stopRecording();
+  $('finish-dialog').close();
+  pageStatus('Evaluation of ' + up.patient_id + ' saved.', '');
+  showStart();
+  await refreshOutbox();
+  sendAll(true);
+});
+
+function stopRecording() {
+  const c = current;
+  if (!c) { return; }
+  current = null;
+  clearInterval(c.timer);
+  if (c.source) { c.source.close(); }
+  $('disconnect').disabled = true;
+  c.ev.free();
+}
+
+// --- outbox and uploads -------------------------------------------------------------------
+
+let sending = false;
+
+/** Sends every finished evaluation of this user; `byHand` also retries refused ones. */
+async function sendAll(byHand) {
+  if (sending) { return; }
+  sending = true;
+  try {
+    for (const e of await outbox.entriesOf(USER)) {
+      if (e.state !== 'ready' || (e.refused && byHand !== true)) { continue; }
+      try {
+        await uploadEvaluation(e.upload, await outbox.rawLogOf(e.id));
+        await outbox.removeEntry(e.id);
+        pageStatus('Evaluation of ' + e.upload.patient_id + ' uploaded.', '');
+      } catch (err) {
+        await outbox.putEntry({ ...e, attempts: (e.attempts || 0) + 1, last_error: err.message, refused: err instanceof Refused });
+        if (!(err instanceof Refused)) { break; } // no network: the others would fail as well
+      }
+    }
+  } catch (err) {
+    pageStatus('The outbox could not be read: ' + err.message, 'error');
+  } finally {
+    sending = false;
+    await refreshOutbox();
+  }
+}
+
+async function refreshOutbox() {
+  let entries;
+  try { entries = await outbox.entriesOf(USER); } catch (err) { return; }
+  entries = entries.filter((e) => !current || e.id !== current.entry.id);
+  $('outbox-empty').hidden = entries.length > 0;
+  const items = entries.map((e) => {
+    const li = document.createElement('li');
+    li.dataset.id = e.id;
+    const what = document.createElement('span');
+    what.textContent = e.start.patient_id + ' · ' + new Date(e.started_unix_ms).toLocaleString() + ' · ' + Math.round(e.bytes / 1024) + ' KB';
+    const state = document.createElement('span');
+    state.className = 'state' + (e.last_error ? ' error' : '');
+    state.textContent = e.state === 'recording' ? 'interrupted while measuring' : (e.last_error || 'waiting to be uploaded');
+    li.append(what, state);
+    const button = (text, onClick) => {
+      const b = document.createElement('button');
+      b.type = 'button'; b.className = 'btn small'; b.textContent = text;
+      b.setAttribute('aria-label', text + ': ' + e.start.patient_id);
+      b.addEventListener('click', onClick);
+      li.append(b);
+    };
+    if (e.state === 'ready') { button('Upload now', () => sendAll(true)); } else { button('Resume', () => resume(e)); }
+    button('Discard', async () => {
+      if (!confirm('Discard the evaluation of ' + e.start.patient_id + '? It has not reached the server; this cannot be undone.')) { return; }
+      await outbox.removeEntry(e.id);
+      refreshOutbox();
+    });
+    return li;
+  });
+  $('outbox-list').replaceChildren(...items);
+}
+
+// --- boot -----------------------------------------------------------------------------------
+
+async function boot() {
+  try {
+    await init();
+  } catch (err) {
+    pageStatus('The evaluation module could not be loaded (' + (err.message || err) + '). Reload the page.', 'error');
+    return;
+  }
+  ids = JSON.parse(wasm.ble_ids());
+  const select = $('scenario');
+  for (const s of JSON.parse(wasm.scenarios())) {
+    const o = document.createElement('option');
+    o.value = s.name; o.textContent = s.name; o.title = s.description;
+    select.append(o);
+  }
+  select.value = 'random';
+  targets = await fetchTargets();
+  try {
+    await outbox.open();
+  } catch (err) {
+    pageStatus(err.message, 'error');
+    return;
+  }
+  pageStatus(BluetoothSource.available() ? '' : 'This browser has no Web Bluetooth: connect the glove by serial, through the bridge, or use the virtual glove.', BluetoothSource.available() ? '' : 'info');
+  const interrupted = (await outbox.entriesOf(USER)).filter((e) => e.state === 'recording');
+  await refreshOutbox();
+  if (interrupted.length) { offerResume(interrupted[interrupted.length - 1]); } else { showStart(); }
+  window.addEventListener('online', () => sendAll());
+  setInterval(() => sendAll(), RETRY_MS);
+  sendAll();
+  root.dataset.ready = '1';
+}
+
+boot();

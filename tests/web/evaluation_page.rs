@@ -1,0 +1,557 @@
+//! The evaluation page end to end in headless Chromium, with the real WebAssembly module:
+//! a scripted fake `navigator.bluetooth` replays a simulated session (known wrist angles, 20-byte
+//! notifications at the glove's pace, a dropout and reconnect in the middle); the finish dialog
+//! shows the simulator's maxima; Save & finish puts the evaluation and its raw log on the server.
+//! Then the network is cut during an upload (kept in the outbox, sent once when it is back) and
+//! the tab is reloaded mid-evaluation (nothing recorded is lost). Screenshots are kept.
+
+use crate::chrome::{Browser, assert_accessible, shot};
+use crate::common::*;
+use base64::Engine as _;
+use bioglove_core::protocol::ble;
+use bioglove_core::rawlog::{ParseLimits, RawLogReader};
+use bioglove_sim::scenario::{Key, Track};
+use bioglove_sim::{Motion, Pose, Scenario, SimConfig, simulate};
+use fantoccini::{Client, Locator};
+use serde_json::{Value, json};
+use std::time::Duration;
+
+/// When the fake glove drops the link and when it takes connections again, seconds.
+const DROP_AT_S: f64 = 7.5;
+const BACK_AT_S: f64 = 9.0;
+/// How far the page's maxima may be from the simulator's truth, degrees.
+const TOLERANCE_DEG: f64 = 4.0;
+
+/// Forearm horizontal, thumb up; flexion to 50°, back, extension to 40°, back.
+fn scenario() -> Scenario {
+    let keys = |pts: &[(f64, f64)]| {
+        Track::Keys(pts.iter().map(|&(t_s, value)| Key { t_s, value }).collect())
+    };
+    let mut motion = Motion::still(Pose {
+        heading_deg: 30.0,
+        ..Pose::default()
+    });
+    motion.flexion_deg = keys(&[
+        (0.0, 0.0),
+        (3.0, 0.0),
+        (4.5, 50.0),
+        (6.5, 50.0),
+        (8.0, 0.0),
+        (10.0, 0.0),
+        (11.5, -40.0),
+        (13.5, -40.0),
+        (15.0, 0.0),
+    ]);
+    Scenario::custom("e2e", "flexion 50, extension 40", 16.0, motion)
+}
+
+/// The fake `navigator.bluetooth`: one device with the glove's service; its TX characteristic
+/// replays `arguments[0]` ([receive time s, base64 bytes]) from the first `startNotifications`,
+/// on the page's clock; at `arguments[1]` s the link drops (gattserverdisconnected), and
+/// connections fail until `arguments[2]` s. What it did is in `window.fakeGlove`.
+const FAKE_BLE: &str = r#"
+const notes = arguments[0], dropAt = arguments[1], backAt = arguments[2], ids = JSON.parse(arguments[3]);
+const fake = { requests: [], connects: 0, delivered: 0, lost: [], done: false, written: [] };
+window.fakeGlove = fake;
+const bytes = notes.map(([t, b]) => [t, Uint8Array.from(atob(b), c => c.charCodeAt(0))]);
+class Characteristic extends EventTarget {
+  constructor(uuid) { super(); this.uuid = uuid; this.value = null; }
+  async startNotifications() { fake.notifying = true; if (fake.t0 === undefined) { fake.t0 = performance.now(); tick(); } return this; }
+  async writeValueWithoutResponse(b) { fake.written.push(Array.from(new Uint8Array(b.buffer || b))); }
+  async writeValue(b) { return this.writeValueWithoutResponse(b); }
+}
+const tx = new Characteristic(ids.tx), rx = new Characteristic(ids.rx);
+const device = new EventTarget();
+device.name = 'BioGlove (fake)';
+const server = {
+  device,
+  async getPrimaryService(uuid) {
+    if (uuid !== ids.service) { throw new DOMException('no such service', 'NotFoundError'); }
+    return { async getCharacteristic(u) { if (u === ids.tx) { return tx; } if (u === ids.rx) { return rx; } throw new DOMException('no such characteristic', 'NotFoundError'); } };
+  },
+};
+device.gatt = {
+  connected: false,
+  async connect() {
+    fake.connects += 1;
+    const now = (performance.now() - (fake.t0 || performance.now())) / 1000;
+    if (fake.dropped && now < backAt) { throw new DOMException('unreachable', 'NetworkError'); }
+    this.connected = true;
+    return server;
+  },
+  disconnect() { this.connected = false; fake.notifying = false; },
+};
+let next = 0;
+function tick() {
+  const now = (performance.now() - fake.t0) / 1000;
+  if (!fake.dropped && now >= dropAt) {
+    fake.dropped = true; fake.notifying = false; device.gatt.connected = false;
+    device.dispatchEvent(new Event('gattserverdisconnected'));
+  }
+  while (next < bytes.length && bytes[next][0] <= now) {
+    const [t, b] = bytes[next++];
+    if (fake.notifying && device.gatt.connected) {
+      tx.value = new DataView(b.buffer);
+      tx.dispatchEvent(new Event('characteristicvaluechanged'));
+      fake.delivered += 1;
+    } else {
+      fake.lost.push(t);
+    }
+  }
+  if (next < bytes.length) { setTimeout(tick, 4); } else { fake.done = true; }
+}
+const bluetooth = { async requestDevice(options) { fake.requests.push(JSON.parse(JSON.stringify(options))); return device; } };
+Object.defineProperty(navigator, 'bluetooth', { configurable: true, get: () => bluetooth });
+"#;
+
+async fn js(c: &Client, script: &str) -> Value {
+    c.execute(script, vec![]).await.expect("script")
+}
+
+async fn click_button(c: &Client, text: &str) {
+    c.find(Locator::XPath(&format!(
+        "//button[normalize-space()='{text}' and not(ancestor::*[@hidden])]"
+    )))
+    .await
+    .unwrap_or_else(|e| panic!("button {text:?}: {e}"))
+    .click()
+    .await
+    .unwrap_or_else(|e| panic!("click {text:?}: {e}"));
+}
+
+/// Polls `script` (returning a boolean) for up to `secs` seconds.
+async fn wait_for(c: &Client, script: &str, secs: u64) -> bool {
+    for _ in 0..secs * 10 {
+        if js(c, script).await.as_bool() == Some(true) {
+            return true;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    false
+}
+
+async fn open_page(c: &Client) {
+    c.find(Locator::LinkText("New evaluation"))
+        .await
+        .expect("the evaluations page links to the evaluation page")
+        .click()
+        .await
+        .unwrap();
+    assert!(
+        wait_for(
+            c,
+            "return document.getElementById('evaluation')?.dataset.ready === '1'",
+            20
+        )
+        .await,
+        "the page and its module loaded"
+    );
+}
+
+async fn start(c: &Client, patient: &str, limb: &str) {
+    let input = c
+        .find(Locator::Css("input[name=patient_id]"))
+        .await
+        .unwrap();
+    input.send_keys(patient).await.unwrap();
+    c.find(Locator::Css(&format!(
+        "select[name=limb] option[value={limb}]"
+    )))
+    .await
+    .unwrap()
+    .click()
+    .await
+    .unwrap();
+    c.find(Locator::Css(
+        "select[name=sensor_position] option[value=top]",
+    ))
+    .await
+    .unwrap()
+    .click()
+    .await
+    .unwrap();
+    click_button(c, "Start").await;
+    assert!(wait_for(c, "return !document.getElementById('record').hidden", 5).await);
+}
+
+/// The finish dialog's field values.
+async fn dialog_values(c: &Client) -> serde_json::Map<String, Value> {
+    let v = js(
+        c,
+        "const f = document.getElementById('finish-form'); const o = {}; \
+         for (const el of f.elements) { if (el.name) { o[el.name] = el.value; } } return o;",
+    )
+    .await;
+    v.as_object().cloned().expect("form values")
+}
+
+/// The signed-in API client's view of the evaluations of `patient`.
+async fn server_evaluations(api: &mut TestClient, patient: &str) -> Vec<Value> {
+    let r = api
+        .get(&format!(
+            "/api/v1/evaluations?patient={patient}&page_size=50"
+        ))
+        .await;
+    assert_eq!(r.status, 200, "{}", r.body);
+    let list: Value = serde_json::from_str(&r.body).unwrap();
+    list["items"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["patient_id"] == patient)
+        .cloned()
+        .collect()
+}
+
+async fn server_raw_log_records(api: &mut TestClient, uuid: &str) -> usize {
+    let r = api
+        .get(&format!("/api/v1/evaluations/{uuid}/raw-log"))
+        .await;
+    assert_eq!(r.status, 200, "raw log of {uuid}: {}", head(&r.body, 300));
+    let bytes = r.bytes.to_vec();
+    let limits = ParseLimits::DEFAULT;
+    RawLogReader::new(&bytes, &limits)
+        .expect("a raw log")
+        .map(|rec| rec.expect("a valid record"))
+        .count()
+}
+
+/// Waits until the server holds `n` evaluations of `patient`, each with its raw log.
+async fn wait_on_server(api: &mut TestClient, patient: &str, n: usize) -> Vec<Value> {
+    for _ in 0..150 {
+        let items = server_evaluations(api, patient).await;
+        if items.len() >= n && items.iter().all(|e| !e["raw_log"].is_null()) {
+            return items;
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+    panic!("{n} evaluation(s) of {patient} with raw logs never reached the server")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox() {
+    let Some(browser) = Browser::start().await else {
+        return;
+    };
+    let c = browser.client.clone();
+    let app = TestApp::spawn(Engine::Sqlite).await.unwrap();
+    let _f = Fixture::seed(&app.db).await;
+    let mut api = app.client();
+    api.sign_in("a1", PW).await;
+
+    // The simulated session and its truth, over the frames the page will receive.
+    let sim = simulate(
+        &scenario(),
+        &SimConfig {
+            seed: 11,
+            ..SimConfig::default()
+        },
+    )
+    .unwrap();
+    let notes: Vec<Value> = sim
+        .notifications
+        .iter()
+        .map(|n| {
+            assert!(
+                n.bytes.len() <= 20,
+                "BLE notifications carry at most 20 bytes"
+            );
+            json!([
+                n.receive_t_s,
+                base64::engine::general_purpose::STANDARD.encode(&n.bytes)
+            ])
+        })
+        .collect();
+
+    c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
+    c.find(Locator::Id("username"))
+        .await
+        .unwrap()
+        .send_keys("a1")
+        .await
+        .unwrap();
+    c.find(Locator::Id("password"))
+        .await
+        .unwrap()
+        .send_keys(PW)
+        .await
+        .unwrap();
+    c.find(Locator::Css("button[type=submit].primary"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    c.wait()
+        .at_most(Duration::from_secs(10))
+        .for_element(Locator::Id("results"))
+        .await
+        .unwrap();
+
+    // --- 1. Bluetooth with a dropout; finish dialog against the truth; Save & finish. --------
+    open_page(&c).await;
+    assert_accessible(&c, "evaluation page, start dialog").await;
+    shot(&c, "eval-1-start").await;
+    start(&c, "E2E-001", "right").await;
+    let ids = json!({
+        "service": ble::SERVICE_UUID,
+        "tx": ble::TX_CHARACTERISTIC_UUID,
+        "rx": ble::RX_CHARACTERISTIC_UUID,
+    })
+    .to_string();
+    c.execute(
+        FAKE_BLE,
+        vec![json!(notes), json!(DROP_AT_S), json!(BACK_AT_S), json!(ids)],
+    )
+    .await
+    .unwrap();
+    click_button(&c, "Connect glove").await;
+    assert!(
+        wait_for(&c, "return window.fakeGlove.delivered > 100", 10).await,
+        "notifications flow"
+    );
+    let filter = js(&c, "return window.fakeGlove.requests[0]").await;
+    assert_eq!(
+        filter,
+        json!({"filters": [{"services": [ble::SERVICE_UUID]}]}),
+        "requestDevice is filtered by the glove's service"
+    );
+    assert_accessible(&c, "evaluation page, recording").await;
+    shot(&c, "eval-2-live").await;
+    assert!(
+        wait_for(&c, "return window.fakeGlove.done", 40).await,
+        "the replay ended"
+    );
+    let fake = js(&c, "return window.fakeGlove").await;
+    assert!(
+        fake["connects"].as_u64().unwrap() >= 2,
+        "the page reconnected after the dropout: {}",
+        fake["connects"]
+    );
+    let lost: Vec<f64> = serde_json::from_value(fake["lost"].clone()).unwrap();
+    assert!(!lost.is_empty(), "the dropout lost notifications");
+    let (lost_from, lost_to) = (lost[0], *lost.last().unwrap());
+    assert!(
+        fake["delivered"].as_u64().unwrap() as usize + lost.len() == notes.len(),
+        "every notification was either delivered or lost in the dropout"
+    );
+    // Truth over the loops the page received whole.
+    let received = |t: Option<f64>| t.is_some_and(|t| t < lost_from || t > lost_to + 0.1);
+    let rows: Vec<_> = sim
+        .truth
+        .iter()
+        .filter(|r| received(r.hand_receive_t_s) && received(r.arm_receive_t_s))
+        .collect();
+    let max_of = |f: &dyn Fn(&bioglove_sim::TruthRow) -> f64| {
+        rows.iter().map(|r| f(r)).fold(0.0_f64, f64::max)
+    };
+    let expected = [
+        ("max_flexion", max_of(&|r| r.flexion_extension_deg)),
+        ("max_extension", max_of(&|r| -r.flexion_extension_deg)),
+        ("max_pronation", max_of(&|r| r.pronation_supination_deg)),
+        ("max_supination", max_of(&|r| -r.pronation_supination_deg)),
+        ("max_ulnar_deviation", max_of(&|r| r.radial_ulnar_deg)),
+        ("max_radial_deviation", max_of(&|r| -r.radial_ulnar_deg)),
+    ];
+    assert!(expected[0].1 > 45.0 && expected[1].1 > 35.0, "{expected:?}");
+    let frames_decoded = js(&c, "return window.bioglove.probe.frames").await;
+    let warnings_seen = js(&c, "return document.getElementById('warnings').textContent").await;
+    eprintln!("warnings at the end: {warnings_seen}");
+
+    click_button(&c, "Finish").await;
+    assert!(
+        wait_for(
+            &c,
+            "return document.getElementById('finish-dialog').open",
+            5
+        )
+        .await
+    );
+    let values = dialog_values(&c).await;
+    shot(&c, "eval-3-finish-dialog").await;
+    assert_accessible(&c, "evaluation page, finish dialog").await;
+    for (field, truth) in expected {
+        let shown: f64 = values[field].as_str().unwrap().parse().unwrap();
+        eprintln!("{field}: page {shown:.2}, truth {truth:.2}");
+        assert!(
+            (shown - truth).abs() <= TOLERANCE_DEG,
+            "{field}: the page shows {shown}, the simulator's truth is {truth:.2}"
+        );
+    }
+    assert_eq!(values["patient_id"], "E2E-001");
+    assert_eq!(values["methodology"], "active");
+    c.find(Locator::Css("#finish-form textarea[name=notes]"))
+        .await
+        .unwrap()
+        .send_keys("end-to-end run")
+        .await
+        .unwrap();
+    click_button(&c, "Save & finish").await;
+    let items = wait_on_server(&mut api, "E2E-001", 1).await;
+    assert_eq!(items.len(), 1);
+    let e = &items[0];
+    assert_eq!(e["notes"], "end-to-end run");
+    assert_eq!(e["limb"], "right");
+    assert_eq!(e["sensor_position"], "top");
+    assert!(
+        e["client_version"]
+            .as_str()
+            .unwrap()
+            .starts_with("bioglove-web/")
+    );
+    assert_eq!(e["algorithm"], "madgwick/default");
+    let shown_flexion: f64 = values["max_flexion"].as_str().unwrap().parse().unwrap();
+    assert_eq!(e["max_flexion"].as_f64().unwrap(), shown_flexion);
+    let records = server_raw_log_records(&mut api, e["uuid"].as_str().unwrap()).await;
+    assert_eq!(
+        Some(records as u64),
+        frames_decoded.as_u64(),
+        "one raw-log record per frame the page decoded"
+    );
+    assert!(
+        wait_for(
+            &c,
+            "return !document.getElementById('outbox-empty').hidden",
+            10
+        )
+        .await,
+        "the outbox is empty once uploaded"
+    );
+    c.goto(&format!("{}/evaluations?patient=E2E-001", app.base))
+        .await
+        .unwrap();
+    let table = c
+        .find(Locator::Id("results"))
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(table.contains("E2E-001"), "the table shows it: {table}");
+    shot(&c, "eval-4-in-table").await;
+
+    // --- 2. The network is cut during the upload: kept, then sent once. ----------------------
+    open_page(&c).await;
+    start(&c, "E2E-002", "left").await;
+    click_button(&c, "Virtual glove").await;
+    assert!(wait_for(&c, "return window.bioglove.probe.frames > 80", 10).await);
+    click_button(&c, "Disconnect").await;
+    // The raw log goes out after the evaluation: cut the connection between the two requests.
+    js(
+        &c,
+        "window.realFetch = window.fetch; window.cutRequests = 0; \
+         window.fetch = (url, init) => String(url).includes('/raw-log') \
+           ? (window.cutRequests++, Promise.reject(new TypeError('Failed to fetch'))) : window.realFetch(url, init); \
+         return true;",
+    )
+    .await;
+    let frames_2 = js(&c, "return window.bioglove.probe.frames").await;
+    click_button(&c, "Finish").await;
+    assert!(
+        wait_for(
+            &c,
+            "return document.getElementById('finish-dialog').open",
+            5
+        )
+        .await
+    );
+    click_button(&c, "Save & finish").await;
+    assert!(
+        wait_for(
+            &c,
+            "return document.querySelector('#outbox-list li .state')?.textContent.includes('No connection') === true",
+            10
+        )
+        .await,
+        "the outbox keeps it and says why"
+    );
+    shot(&c, "eval-5-outbox-offline").await;
+    let items = server_evaluations(&mut api, "E2E-002").await;
+    assert!(
+        items.len() == 1 && items[0]["raw_log"].is_null(),
+        "the evaluation arrived, its raw log not yet"
+    );
+    js(
+        &c,
+        "window.fetch = window.realFetch; window.dispatchEvent(new Event('online')); return true;",
+    )
+    .await;
+    let items = wait_on_server(&mut api, "E2E-002", 1).await;
+    assert_eq!(items.len(), 1, "sent once");
+    assert_eq!(
+        Some(server_raw_log_records(&mut api, items[0]["uuid"].as_str().unwrap()).await as u64),
+        frames_2.as_u64()
+    );
+    assert!(
+        wait_for(
+            &c,
+            "return !document.getElementById('outbox-empty').hidden",
+            10
+        )
+        .await
+    );
+
+    // --- 3. The tab is reloaded mid-evaluation: nothing recorded is lost. --------------------
+    start(&c, "E2E-003", "right").await;
+    click_button(&c, "Virtual glove").await;
+    assert!(wait_for(&c, "return window.bioglove.probe.frames > 80", 10).await);
+    click_button(&c, "Disconnect").await;
+    let before = js(&c, "return window.bioglove.probe.frames")
+        .await
+        .as_u64()
+        .unwrap();
+    // Kept in the outbox within a flush period.
+    assert!(
+        wait_for(
+            &c,
+            "return window.bioglove.kept() > 0 && window.bioglove.kept() === window.bioglove.view().raw_log_bytes",
+            5
+        )
+        .await
+    );
+    c.refresh().await.unwrap();
+    assert!(
+        wait_for(
+            &c,
+            "return document.getElementById('evaluation')?.dataset.ready === '1'",
+            20
+        )
+        .await
+    );
+    assert!(
+        wait_for(&c, "return !document.getElementById('resume').hidden", 5).await,
+        "the page offers to finish the interrupted evaluation"
+    );
+    shot(&c, "eval-6-resume").await;
+    assert_accessible(&c, "evaluation page, resume").await;
+    click_button(&c, "Resume").await;
+    assert!(wait_for(&c, "return !document.getElementById('record').hidden", 5).await);
+    click_button(&c, "Virtual glove").await;
+    assert!(wait_for(&c, "return window.bioglove.probe.frames > 40", 10).await);
+    click_button(&c, "Disconnect").await;
+    let after = js(&c, "return window.bioglove.probe.frames")
+        .await
+        .as_u64()
+        .unwrap();
+    click_button(&c, "Finish").await;
+    assert!(
+        wait_for(
+            &c,
+            "return document.getElementById('finish-dialog').open",
+            5
+        )
+        .await
+    );
+    click_button(&c, "Save & finish").await;
+    let items = wait_on_server(&mut api, "E2E-003", 1).await;
+    assert_eq!(items.len(), 1);
+    assert_eq!(
+        server_raw_log_records(&mut api, items[0]["uuid"].as_str().unwrap()).await as u64,
+        before + after,
+        "the raw log holds the frames from before the reload and after"
+    );
+    shot(&c, "eval-7-done").await;
+
+    browser.close().await;
+    app.finish().await;
+}
