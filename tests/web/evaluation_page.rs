@@ -10,8 +10,10 @@ use crate::common::*;
 use base64::Engine as _;
 use bioglove_core::protocol::ble;
 use bioglove_core::rawlog::{ParseLimits, RawLogReader};
+use bioglove_core::session::{EvaluationSession, EvaluationSetup};
+use bioglove_core::{Limb, Placement};
 use bioglove_sim::scenario::{Key, Track};
-use bioglove_sim::{Motion, Pose, Scenario, SimConfig, simulate};
+use bioglove_sim::{Motion, Pose, Scenario, SensorModel, SimConfig, simulate};
 use fantoccini::{Client, Locator};
 use serde_json::{Value, json};
 use std::time::Duration;
@@ -19,7 +21,8 @@ use std::time::Duration;
 /// When the fake glove drops the link and when it takes connections again, seconds.
 const DROP_AT_S: f64 = 7.5;
 const BACK_AT_S: f64 = 9.0;
-/// How far the page's maxima may be from the simulator's truth, degrees.
+/// How far the page's maxima may be from the simulator's truth, degrees (an ideal sensor; the
+/// filter's lag and the wire's rounding remain).
 const TOLERANCE_DEG: f64 = 4.0;
 
 /// Forearm horizontal, thumb up; flexion to 50°, back, extension to 40°, back.
@@ -204,16 +207,30 @@ async fn server_evaluations(api: &mut TestClient, patient: &str) -> Vec<Value> {
 }
 
 async fn server_raw_log_records(api: &mut TestClient, uuid: &str) -> usize {
+    replay_server_raw_log(api, uuid, Limb::Right).await.0
+}
+
+/// The stored raw log's records, replayed natively through the core's session: their count and
+/// the session's maxima (what `bioglove replay` computes).
+async fn replay_server_raw_log(
+    api: &mut TestClient,
+    uuid: &str,
+    limb: Limb,
+) -> (usize, bioglove_core::session::Maxima) {
     let r = api
         .get(&format!("/api/v1/evaluations/{uuid}/raw-log"))
         .await;
     assert_eq!(r.status, 200, "raw log of {uuid}: {}", head(&r.body, 300));
     let bytes = r.bytes.to_vec();
     let limits = ParseLimits::DEFAULT;
-    RawLogReader::new(&bytes, &limits)
-        .expect("a raw log")
-        .map(|rec| rec.expect("a valid record"))
-        .count()
+    let mut session =
+        EvaluationSession::new(EvaluationSetup::new("replay", limb, Placement::Top), 0).unwrap();
+    let mut n = 0;
+    for rec in RawLogReader::new(&bytes, &limits).expect("a raw log") {
+        session.push(&rec.expect("a valid record").sample);
+        n += 1;
+    }
+    (n, session.maxima())
 }
 
 /// Waits until the server holds `n` evaluations of `patient`, each with its raw log.
@@ -244,6 +261,7 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
         &scenario(),
         &SimConfig {
             seed: 11,
+            sensor: SensorModel::IDEAL,
             ..SimConfig::default()
         },
     )
@@ -402,7 +420,22 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
     assert_eq!(e["algorithm"], "madgwick/default");
     let shown_flexion: f64 = values["max_flexion"].as_str().unwrap().parse().unwrap();
     assert_eq!(e["max_flexion"].as_f64().unwrap(), shown_flexion);
-    let records = server_raw_log_records(&mut api, e["uuid"].as_str().unwrap()).await;
+    let (records, native) =
+        replay_server_raw_log(&mut api, e["uuid"].as_str().unwrap(), Limb::Right).await;
+    for (field, native) in [
+        ("max_flexion", native.flexion_deg),
+        ("max_extension", native.extension_deg),
+        ("max_pronation", native.pronation_deg),
+        ("max_supination", native.supination_deg),
+        ("max_radial_deviation", native.radial_deg),
+        ("max_ulnar_deviation", native.ulnar_deg),
+    ] {
+        let shown: f64 = values[field].as_str().unwrap().parse().unwrap();
+        assert!(
+            (shown - native).abs() < 0.05,
+            "{field}: the page showed {shown}, its raw log replayed natively gives {native}"
+        );
+    }
     assert_eq!(
         Some(records as u64),
         frames_decoded.as_u64(),

@@ -25,7 +25,8 @@ let hand = null;
 let frame = 0;
 let pendingSince = 0;
 let lastChartDraw = 0;
-// Figures for `bench` runs and tests: notification → screen latencies, ms (last 2000).
+// Figures for benchmark runs and tests: notification → screen latencies, ms (last 2000), and the
+// frames decoded since this page began (or resumed) the current recording.
 const probe = { latencies: [], frames: 0 };
 window.bioglove = { probe, view: () => (current ? JSON.parse(current.ev.view()) : null), kept: () => (current ? current.entry.bytes : 0) };
 
@@ -132,6 +133,7 @@ async function resume(entry) {
 
 function beginRecording(entry, ev, offset) {
   current = { entry, ev, source: null, offset, flushing: Promise.resolve(), timer: setInterval(flush, FLUSH_MS) };
+  probe.frames = 0;
   $('start').hidden = true;
   $('record').hidden = false;
   $('record-patient').textContent = 'Patient ' + entry.start.patient_id;
