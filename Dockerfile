@@ -6,7 +6,9 @@
 FROM rust:1.95-bookworm AS build
 WORKDIR /src
 COPY . .
-RUN cargo build --release --locked --bin bioglove \
+# build.rs compiles the evaluation page's WebAssembly module for this target.
+RUN rustup target add wasm32-unknown-unknown \
+    && cargo build --release --locked --bin bioglove \
     && cp target/release/bioglove /usr/local/bin/bioglove
 
 FROM debian:bookworm-slim AS runtime

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs every test of BioGlove, installing what it needs on a fresh Debian machine first:
-# Debian packages (PostgreSQL, Chromium + ChromeDriver, socat), the wasm32 target, a throwaway
+# Debian packages (PostgreSQL, Chromium + ChromeDriver, socat), the wasm32 target and
+# wasm-bindgen's test runner, a throwaway
 # PostgreSQL server on loopback; then checks formatting and lints (clippy, warnings are errors) and
 # runs the whole workspace's tests. CI runs exactly this script (.ci/run).
 set -euo pipefail
@@ -26,8 +27,20 @@ fi
 export APT_UPDATED=1
 
 # --- Rust target for the browser build ----------------------------------------------------------
+# Before any cargo command: the server's build.rs compiles crates/glove-wasm for it.
 # rust-toolchain.toml cannot do this where toolchain auto-install is switched off.
 rustup target add wasm32-unknown-unknown
+
+# --- wasm-bindgen's test runner (headless Chromium for crates/glove-wasm's browser tests) -------
+# Its version must be the wasm-bindgen of crates/glove-wasm; installed once into a cache folder
+# (about 5 minutes), outside the clone. Installed without --locked: its lockfile names a crate
+# version the registry lacks.
+WASM_BINDGEN_VERSION=0.2.130
+TOOLS="${BIOGLOVE_TOOLS:-${HOME:-/tmp}/.cache/bioglove/tools}"
+if [ "$("$TOOLS/bin/wasm-bindgen-test-runner" --version 2>/dev/null)" != "wasm-bindgen-test-runner $WASM_BINDGEN_VERSION" ]; then
+    echo "== installing wasm-bindgen-cli $WASM_BINDGEN_VERSION into $TOOLS"
+    cargo install wasm-bindgen-cli --version "$WASM_BINDGEN_VERSION" --root "$TOOLS"
+fi
 
 # --- PostgreSQL on loopback ---------------------------------------------------------------------
 eval "$(scripts/pg-up.sh)"
@@ -46,3 +59,8 @@ cargo build --locked -p bioglove-core --target wasm32-unknown-unknown
 
 echo "== tests (workspace)"
 cargo test --locked --workspace
+
+echo "== glove-wasm bindings in headless Chromium (wasm-bindgen-test)"
+CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER="$TOOLS/bin/wasm-bindgen-test-runner" \
+CHROMEDRIVER="$(command -v chromedriver)" \
+    cargo test --locked -p glove-wasm --target wasm32-unknown-unknown

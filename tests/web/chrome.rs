@@ -21,7 +21,7 @@ fn find_chromedriver() -> Option<PathBuf> {
 pub struct Browser {
     pub client: Client,
     driver: Child,
-    profile: PathBuf,
+    pub profile: PathBuf,
 }
 
 impl Browser {

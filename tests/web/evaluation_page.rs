@@ -26,7 +26,7 @@ const BACK_AT_S: f64 = 9.0;
 const TOLERANCE_DEG: f64 = 4.0;
 
 /// Forearm horizontal, thumb up; flexion to 50°, back, extension to 40°, back.
-fn scenario() -> Scenario {
+pub fn scenario() -> Scenario {
     let keys = |pts: &[(f64, f64)]| {
         Track::Keys(pts.iter().map(|&(t_s, value)| Key { t_s, value }).collect())
     };
@@ -52,7 +52,7 @@ fn scenario() -> Scenario {
 /// replays `arguments[0]` ([receive time s, base64 bytes]) from the first `startNotifications`,
 /// on the page's clock; at `arguments[1]` s the link drops (gattserverdisconnected), and
 /// connections fail until `arguments[2]` s. What it did is in `window.fakeGlove`.
-const FAKE_BLE: &str = r#"
+pub const FAKE_BLE: &str = r#"
 const notes = arguments[0], dropAt = arguments[1], backAt = arguments[2], ids = JSON.parse(arguments[3]);
 const fake = { requests: [], connects: 0, delivered: 0, lost: [], done: false, written: [] };
 window.fakeGlove = fake;
@@ -107,11 +107,11 @@ const bluetooth = { async requestDevice(options) { fake.requests.push(JSON.parse
 Object.defineProperty(navigator, 'bluetooth', { configurable: true, get: () => bluetooth });
 "#;
 
-async fn js(c: &Client, script: &str) -> Value {
+pub async fn js(c: &Client, script: &str) -> Value {
     c.execute(script, vec![]).await.expect("script")
 }
 
-async fn click_button(c: &Client, text: &str) {
+pub async fn click_button(c: &Client, text: &str) {
     c.find(Locator::XPath(&format!(
         "//button[normalize-space()='{text}' and not(ancestor::*[@hidden])]"
     )))
@@ -123,7 +123,7 @@ async fn click_button(c: &Client, text: &str) {
 }
 
 /// Polls `script` (returning a boolean) for up to `secs` seconds.
-async fn wait_for(c: &Client, script: &str, secs: u64) -> bool {
+pub async fn wait_for(c: &Client, script: &str, secs: u64) -> bool {
     for _ in 0..secs * 10 {
         if js(c, script).await.as_bool() == Some(true) {
             return true;
@@ -133,7 +133,7 @@ async fn wait_for(c: &Client, script: &str, secs: u64) -> bool {
     false
 }
 
-async fn open_page(c: &Client) {
+pub async fn open_page(c: &Client) {
     c.find(Locator::LinkText("New evaluation"))
         .await
         .expect("the evaluations page links to the evaluation page")
@@ -151,7 +151,7 @@ async fn open_page(c: &Client) {
     );
 }
 
-async fn start(c: &Client, patient: &str, limb: &str) {
+pub async fn start(c: &Client, patient: &str, limb: &str) {
     let input = c
         .find(Locator::Css("input[name=patient_id]"))
         .await
@@ -462,6 +462,26 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
         .unwrap();
     assert!(table.contains("E2E-001"), "the table shows it: {table}");
     shot(&c, "eval-4-in-table").await;
+    // Its detail page charts the angles from the stored raw log.
+    c.find(Locator::XPath("//div[@id='results']//a[normalize-space()='E2E-001']"))
+        .await
+        .expect("a link to the evaluation")
+        .click()
+        .await
+        .unwrap();
+    c.wait()
+        .at_most(Duration::from_secs(10))
+        .for_element(Locator::Css("svg.angle-chart"))
+        .await
+        .expect("the angle chart");
+    let lines = c
+        .find_all(Locator::Css("svg.angle-chart polyline"))
+        .await
+        .unwrap()
+        .len();
+    assert_eq!(lines, 3, "one line per angle");
+    assert_accessible(&c, "evaluation detail with chart").await;
+    shot(&c, "eval-4b-detail-chart").await;
 
     // --- 2. The network is cut during the upload: kept, then sent once. ----------------------
     open_page(&c).await;
@@ -499,6 +519,28 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
         "the outbox keeps it and says why"
     );
     shot(&c, "eval-5-outbox-offline").await;
+    // Signing out now asks first; cancelling keeps the user signed in and the evaluation kept.
+    c.find(Locator::Css("form[action='/sign-out'] button"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    let mut alert = None;
+    for _ in 0..50 {
+        if let Ok(text) = c.get_alert_text().await {
+            alert = Some(text);
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let alert = alert.expect("signing out with an unsent evaluation asks first");
+    assert!(alert.contains("1 evaluation has not reached the server"), "{alert}");
+    c.dismiss_alert().await.unwrap();
+    assert!(
+        wait_for(&c, "return document.getElementById('outbox-list').children.length === 1", 5).await,
+        "still signed in, the evaluation still kept"
+    );
     let items = server_evaluations(&mut api, "E2E-002").await;
     assert!(
         items.len() == 1 && items[0]["raw_log"].is_null(),

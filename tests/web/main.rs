@@ -11,6 +11,7 @@ mod browser;
 mod chrome;
 mod cli;
 mod csrf;
+mod evaluation_figures;
 mod evaluation_page;
 mod input;
 mod security;

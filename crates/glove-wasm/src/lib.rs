@@ -77,6 +77,23 @@ impl Evaluation {
             .unwrap_or_default())
     }
 
+    /// Starts the magnetometer calibration; then call [`Evaluation::calibration_step`].
+    pub fn start_calibration(&mut self) {
+        self.rec.start_calibration();
+    }
+
+    /// Stops the calibration.
+    pub fn cancel_calibration(&mut self, t_s: f64) {
+        self.rec.cancel_calibration(t_s);
+    }
+
+    /// The calibration's next step at `t_s`, JSON ([`recorder::CalibrationStep`]): `send` a
+    /// byte to the glove now, `wait` until `until_s`, `finished` or `failed` (with `message`);
+    /// `null` when none was started.
+    pub fn calibration_step(&mut self, t_s: f64) -> String {
+        serde_json::to_string(&self.rec.calibration_step(t_s)).unwrap_or_default()
+    }
+
     /// Takes the current pose as neutral.
     pub fn set_neutral(&mut self) -> Result<(), JsError> {
         self.rec.set_neutral().map_err(js_err)

@@ -2,6 +2,9 @@
 //! bytes from any glove source → [`Decoder`] → [`EvaluationSession`]; what the page shows; the
 //! upload built from the wire crate's [`EvaluationUpload`].
 
+use bioglove_core::calibration::{
+    CalibrationAction, CalibrationConfig, CalibrationExchange, CalibrationProgress,
+};
 use bioglove_core::protocol::{Decoder, DecoderStats, Event};
 use bioglove_core::rawlog::{LogDateTime, ParseLimits, RawLogReader};
 use bioglove_core::session::{
@@ -153,6 +156,22 @@ pub struct Recorder {
     events: Vec<Event>,
     mounting: Mounting,
     last_gyro_dps: [Option<Vector3<f64>>; 2],
+    calibration: Option<CalibrationExchange>,
+}
+
+/// What the page does next for the calibration, and how far it is.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CalibrationStep {
+    /// `send` (write `byte` now), `wait` (poll again at `until_s`), `finished` or `failed`.
+    pub action: &'static str,
+    /// The byte to write, for `send`.
+    pub byte: Option<u8>,
+    /// When to poll again, for `wait` (seconds since the start, as given to `push`).
+    pub until_s: Option<f64>,
+    /// Why it failed, for `failed`.
+    pub message: Option<String>,
+    /// Phase, attempts, time left.
+    pub progress: CalibrationProgress,
 }
 
 impl Recorder {
@@ -175,6 +194,7 @@ impl Recorder {
             decoder: Decoder::new(),
             events: Vec::new(),
             last_gyro_dps: [None; 2],
+            calibration: None,
         })
     }
 
@@ -204,22 +224,70 @@ impl Recorder {
 
     /// Feeds bytes received at `t_s` (seconds since the start); returns the frames decoded.
     pub fn push(&mut self, bytes: &[u8], t_s: f64) -> usize {
-        self.events.clear();
-        self.decoder.push(bytes, t_s, &mut self.events);
+        let mut events = std::mem::take(&mut self.events);
+        events.clear();
+        self.decoder.push(bytes, t_s, &mut events);
         let mut frames = 0;
-        for i in 0..self.events.len() {
-            let event = self.events[i];
-            if let Event::Sample(s) = &event {
-                frames += 1;
-                self.note_gyro(s.imu, s.gyro_dps);
+        for event in &events {
+            match event {
+                Event::Sample(s) => {
+                    frames += 1;
+                    self.note_gyro(s.imu, s.gyro_dps);
+                }
+                Event::Ack(ack) => {
+                    if let Some(cal) = &mut self.calibration {
+                        cal.on_ack(*ack, t_s);
+                    }
+                }
             }
-            self.session.push_event(&event);
+            self.session.push_event(event);
         }
+        self.events = events;
         frames
     }
 
     fn note_gyro(&mut self, imu: ImuId, gyro_dps: Vector3<f64>) {
         self.last_gyro_dps[imu.index()] = Some(self.mounting.vector_to_segment(imu, &gyro_dps));
+    }
+
+    /// Starts the magnetometer calibration (`cal` with the thesis's retries, then the hand and
+    /// the arm phases); drive it with [`Recorder::calibration_step`].
+    pub fn start_calibration(&mut self) {
+        self.calibration = Some(CalibrationExchange::new(CalibrationConfig::THESIS));
+    }
+
+    /// Stops the calibration.
+    pub fn cancel_calibration(&mut self, t_s: f64) {
+        if let Some(cal) = &mut self.calibration {
+            cal.cancel(t_s);
+        }
+    }
+
+    /// The calibration's next step at `t_s`, or `None` when none was started.
+    pub fn calibration_step(&mut self, t_s: f64) -> Option<CalibrationStep> {
+        let cal = self.calibration.as_mut()?;
+        let action = cal.poll(t_s);
+        let progress = cal.progress(t_s);
+        let mut step = CalibrationStep {
+            action: "wait",
+            byte: None,
+            until_s: None,
+            message: None,
+            progress,
+        };
+        match action {
+            CalibrationAction::SendByte(b) => {
+                step.action = "send";
+                step.byte = Some(b);
+            }
+            CalibrationAction::Wait { until_s } => step.until_s = Some(until_s),
+            CalibrationAction::Finished => step.action = "finished",
+            CalibrationAction::Failed(reason) => {
+                step.action = "failed";
+                step.message = Some(reason.to_string());
+            }
+        }
+        Some(step)
     }
 
     /// A new connection: the bytes that follow do not continue the ones before.
@@ -428,6 +496,43 @@ mod tests {
         assert_eq!(rec.view().maxima.flexion_deg, 0.0, "a new measurement");
         assert!(parse_pair("wrist").is_err());
         rec.set_neutral().unwrap();
+    }
+
+    #[test]
+    fn calibration_runs_against_the_virtual_glove() {
+        let mut glove = crate::virtual_glove::virtual_glove("rest", 4, "right", "top").unwrap();
+        let mut rec = Recorder::new(start(), 0).unwrap();
+        rec.start_calibration();
+        let (mut out, mut truth) = (Vec::new(), Vec::new());
+        let mut t = 0.0;
+        let mut sent = Vec::new();
+        let mut phases = Vec::new();
+        while t < 90.0 {
+            out.clear();
+            glove.advance(t, &mut out, &mut truth);
+            for n in &out {
+                rec.push(&n.bytes, n.receive_t_s);
+            }
+            let step = rec.calibration_step(t).unwrap();
+            if phases.last() != Some(&step.progress.phase) {
+                phases.push(step.progress.phase);
+            }
+            match step.action {
+                "send" => {
+                    let b = step.byte.unwrap();
+                    glove.write(t, &[b]);
+                    sent.push(b);
+                    continue;
+                }
+                "finished" => break,
+                "failed" => panic!("{:?}", step.message),
+                _ => t = (t + 0.02).min(step.until_s.unwrap().max(t + 0.001)),
+            }
+        }
+        assert!(sent.starts_with(b"cal"), "{sent:?}");
+        use bioglove_core::calibration::CalibrationPhase as P;
+        assert_eq!(phases, [P::Requesting, P::Hand, P::Arm, P::Finished]);
+        assert!(t > 30.0, "two phases of about 19 s: {t}");
     }
 
     #[test]

@@ -27,11 +27,13 @@ let pendingSince = 0;
 let lastChartDraw = 0;
 // Figures for benchmark runs and tests: notification → screen latencies, ms (last 2000), and the
 // frames decoded since this page began (or resumed) the current recording.
-const probe = { latencies: [], frames: 0 };
+// `busy_ms` is the main-thread time spent decoding and drawing (the page's own CPU use).
+const probe = { latencies: [], frames: 0, busy_ms: 0 };
 window.bioglove = { probe, view: () => (current ? JSON.parse(current.ev.view()) : null), kept: () => (current ? current.entry.bytes : 0) };
 
 function pageStatus(text, kind) {
   const el = $('page-status');
+  delete el.dataset.about;
   el.textContent = text;
   el.className = 'notice' + (kind ? ' ' + kind : '');
   el.hidden = !text;
@@ -124,6 +126,7 @@ async function resume(entry) {
     return;
   }
   $('start').hidden = true;
+  $('resume').hidden = true;
   beginRecording(entry, ev, ev.raw_log_len());
   connStatus('Resumed (' + Math.round(log.length / 1024) + ' KB recorded before). Connect the glove to go on.', 'info');
   $('connect-ble').focus();
@@ -164,9 +167,11 @@ function flush() {
 const events = {
   onBytes(bytes) {
     if (!current) { return; }
-    if (!pendingSince) { pendingSince = performance.now(); }
+    const t0 = performance.now();
+    if (!pendingSince) { pendingSince = t0; }
     probe.frames += current.ev.push(bytes, (Date.now() - current.entry.started_unix_ms) / 1000);
     if (!frame) { frame = requestAnimationFrame(draw); }
+    probe.busy_ms += performance.now() - t0;
   },
   onNewConnection() { if (current) { current.ev.reset_decoder(); } },
   onState(text, kind) { connStatus(text, kind); },
@@ -175,6 +180,7 @@ const events = {
 function draw() {
   frame = 0;
   if (!current) { return; }
+  const t0 = performance.now();
   const view = JSON.parse(current.ev.view());
   renderMeasures(view);
   const now = performance.now();
@@ -182,8 +188,10 @@ function draw() {
   chart.showRate(view.live.rigidity.mode === 'live');
   if (now - lastChartDraw > 100) { chart.draw(); lastChartDraw = now; }
   hand.show(view.segments);
+  const t1 = performance.now();
+  probe.busy_ms += t1 - t0;
   if (pendingSince) {
-    probe.latencies.push(performance.now() - pendingSince);
+    probe.latencies.push(t1 - pendingSince);
     if (probe.latencies.length > 2000) { probe.latencies.shift(); }
     pendingSince = 0;
   }
@@ -197,6 +205,7 @@ async function connectWith(makeSource) {
     await source.connect();
     current.source = source;
     $('disconnect').disabled = false;
+    if ($('page-status').dataset.about === 'bluetooth') { pageStatus('', ''); }
   } catch (err) {
     source.close();
     const cancelled = err && err.name === 'NotFoundError';
@@ -229,6 +238,52 @@ $('set-neutral').addEventListener('click', () => {
     connStatus('No orientation yet: connect the glove first.', 'warn');
   }
 });
+
+// --- magnetometer calibration (the core's exchange: `cal` with retries, ACK1–ACK3) -----------
+
+$('calibrate').addEventListener('click', () => {
+  if (!current || !current.source) { connStatus('Connect the glove first: the calibration runs on the glove.', 'warn'); return; }
+  current.ev.start_calibration();
+  $('calibration').hidden = false;
+  $('cal-cancel').hidden = false;
+  $('cal-status').textContent = 'Starting…';
+  calibrationLoop();
+});
+
+$('cal-cancel').addEventListener('click', () => {
+  if (current) { current.ev.cancel_calibration((Date.now() - current.entry.started_unix_ms) / 1000); }
+});
+
+async function calibrationLoop() {
+  const c = current;
+  if (!c) { return; }
+  const t = (Date.now() - c.entry.started_unix_ms) / 1000;
+  const step = JSON.parse(c.ev.calibration_step(t));
+  if (!step) { return; }
+  const p = step.progress;
+  for (const li of document.querySelectorAll('.cal-stages li')) {
+    if (li.dataset.phase === p.phase) { li.setAttribute('aria-current', 'step'); } else { li.removeAttribute('aria-current'); }
+  }
+  $('cal-progress').value = p.fraction;
+  const status = $('cal-status');
+  switch (step.action) {
+    case 'send':
+      try { await c.source.write(new Uint8Array([step.byte])); } catch (err) { status.textContent = 'Could not write to the glove: ' + err.message; }
+      setTimeout(calibrationLoop, 0);
+      return;
+    case 'wait':
+      if (p.phase !== 'requesting') { status.textContent = Math.ceil(p.remaining_s) + ' s left in this stage.'; } else { status.textContent = 'Waiting for the glove (attempt ' + p.attempts + ' of 10)…'; }
+      setTimeout(calibrationLoop, Math.max(20, Math.min(250, (step.until_s - t) * 1000)));
+      return;
+    case 'finished':
+      status.textContent = 'Calibration done: the glove stored the new magnetometer biases.';
+      $('cal-cancel').hidden = true;
+      return;
+    default:
+      status.textContent = 'Calibration failed: ' + step.message + '. Check the connection and try again.';
+      $('cal-cancel').hidden = true;
+  }
+}
 
 window.addEventListener('pagehide', () => { flush(); });
 
@@ -405,7 +460,12 @@ async function boot() {
     pageStatus(err.message, 'error');
     return;
   }
-  pageStatus(BluetoothSource.available() ? '' : 'This browser has no Web Bluetooth: connect the glove by serial, through the bridge, or use the virtual glove.', BluetoothSource.available() ? '' : 'info');
+  if (!BluetoothSource.available()) {
+    pageStatus('This browser has no Web Bluetooth: connect the glove by serial, through the bridge, or use the virtual glove.', 'info');
+    $('page-status').dataset.about = 'bluetooth';
+  } else {
+    pageStatus('', '');
+  }
   const interrupted = (await outbox.entriesOf(USER)).filter((e) => e.state === 'recording');
   await refreshOutbox();
   if (interrupted.length) { offerResume(interrupted[interrupted.length - 1]); } else { showStart(); }

@@ -28,8 +28,8 @@ export function renderMeasures(view) {
   }
   const r = live.rigidity;
   setToggle(document.querySelector('.toggle[data-toggle="rigidity"]'), r.mode);
-  document.getElementById('rigidity-value').textContent =
-    r.improvement_percent == null ? '— (' + r.pending_samples + ' samples)' : fmt(r.improvement_percent) + ' %';
+  document.getElementById('rigidity-value').textContent = r.improvement_percent == null ? '—' : fmt(r.improvement_percent) + ' %';
+  document.getElementById('rigidity-pending').textContent = r.mode === 'live' ? r.pending_samples + ' samples toward the next window' : '';
   document.getElementById('rigidity-max').textContent = fmt(view.maxima.rigidity_improvement_percent);
 
   const list = document.getElementById('warnings');

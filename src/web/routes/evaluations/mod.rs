@@ -4,9 +4,11 @@
 //! - [`query`]: the filter as the query string sends it;
 //! - [`views`]: the table, its rows and the pages;
 //! - [`admin`]: the administrators' table, re-validation and deletion;
+//! - [`angle_chart`]: the detail page's chart of the angles, from the stored raw log;
 //! - [`record`]: the evaluation page, where a new evaluation is measured.
 
 pub mod admin;
+pub mod angle_chart;
 pub mod query;
 pub mod record;
 pub mod views;
@@ -118,7 +120,26 @@ async fn detail(
     let id = path_id(&id)?;
     let (_, e) = visible(&state, &me, id).await?;
     let raw = evals::raw_log_info(&state.db, id).await?;
-    Ok(render(&DetailPage::new(ctx, e, raw, &me)))
+    let chart = match &raw {
+        Some(r) if r.size_bytes as usize <= angle_chart::MAX_CHART_LOG_BYTES => {
+            match evals::raw_log(&state.db, id).await? {
+                Some(log) => {
+                    let limb = e.limb;
+                    tokio::task::spawn_blocking(move || {
+                        angle_chart::angle_chart_svg(&log.content, limb)
+                    })
+                    .await
+                    .ok()
+                    .flatten()
+                }
+                None => None,
+            }
+        }
+        _ => None,
+    };
+    let mut page = DetailPage::new(ctx, e, raw, &me);
+    page.chart = chart;
+    Ok(render(&page))
 }
 
 async fn back_to_detail(Path(id): Path<String>) -> Result<Response, AppError> {

@@ -171,6 +171,8 @@ pub struct DetailPage {
     pub raw_size: String,
     pub can_discard: bool,
     pub admin: bool,
+    /// The angles over the evaluation (SVG), when its raw log can be replayed.
+    pub chart: Option<String>,
 }
 
 impl DetailPage {
@@ -198,6 +200,7 @@ impl DetailPage {
             raw,
             can_discard: !e.discarded && (me.is_admin || e.user_id == me.id),
             admin: me.is_admin,
+            chart: None,
             ctx,
             e,
         }
