@@ -109,7 +109,7 @@ pub async fn serve(Path(path): Path<String>) -> Response {
 /// name, so browsers revalidate it each time rather than pair a new glue with an old module.
 pub async fn serve_pkg(Path(file): Path<String>) -> Response {
     match WASM_PKG.iter().find(|(name, _, _)| *name == file) {
-        Some((_, _, body)) if body.is_empty() => (
+        Some((_, _, [])) => (
             StatusCode::SERVICE_UNAVAILABLE,
             "This server was built with BIOGLOVE_SKIP_WASM: the evaluation module is missing.",
         )

@@ -11,9 +11,7 @@
 
 use crate::chrome::{Browser, shot};
 use crate::common::*;
-use crate::evaluation_page::{
-    FAKE_BLE, click_button, js, open_page, scenario, start, wait_for,
-};
+use crate::evaluation_page::{FAKE_BLE, click_button, js, open_page, scenario, start, wait_for};
 use base64::Engine as _;
 use bioglove_core::protocol::ble;
 use bioglove_sim::{SimConfig, simulate};
@@ -101,8 +99,18 @@ async fn evaluation_figures() {
     let ids = json!({"service": ble::SERVICE_UUID, "tx": ble::TX_CHARACTERISTIC_UUID, "rx": ble::RX_CHARACTERISTIC_UUID}).to_string();
 
     c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
-    c.find(Locator::Id("username")).await.unwrap().send_keys("a1").await.unwrap();
-    c.find(Locator::Id("password")).await.unwrap().send_keys(PW).await.unwrap();
+    c.find(Locator::Id("username"))
+        .await
+        .unwrap()
+        .send_keys("a1")
+        .await
+        .unwrap();
+    c.find(Locator::Id("password"))
+        .await
+        .unwrap()
+        .send_keys(PW)
+        .await
+        .unwrap();
     c.find(Locator::Css("button[type=submit].primary"))
         .await
         .unwrap()
@@ -117,9 +125,12 @@ async fn evaluation_figures() {
     open_page(&c).await;
     start(&c, "FIG-001", "right").await;
     // No dropout: the whole replay at the glove's pace.
-    c.execute(FAKE_BLE, vec![json!(notes), json!(1e9), json!(1e9), json!(ids)])
-        .await
-        .unwrap();
+    c.execute(
+        FAKE_BLE,
+        vec![json!(notes), json!(1e9), json!(1e9), json!(ids)],
+    )
+    .await
+    .unwrap();
     click_button(&c, "Connect glove").await;
     assert!(wait_for(&c, "return window.fakeGlove.delivered > 50", 10).await);
     js(&c, "window.bioglove.probe.latencies.length = 0; window.bioglove.probe.busy_ms = 0; window.bioglove.probe.frames = 0; return true").await;

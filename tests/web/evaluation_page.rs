@@ -463,12 +463,14 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
     assert!(table.contains("E2E-001"), "the table shows it: {table}");
     shot(&c, "eval-4-in-table").await;
     // Its detail page charts the angles from the stored raw log.
-    c.find(Locator::XPath("//div[@id='results']//a[normalize-space()='E2E-001']"))
-        .await
-        .expect("a link to the evaluation")
-        .click()
-        .await
-        .unwrap();
+    c.find(Locator::XPath(
+        "//*[@id='results']//a[normalize-space()='E2E-001']",
+    ))
+    .await
+    .expect("a link to the evaluation")
+    .click()
+    .await
+    .unwrap();
     c.wait()
         .at_most(Duration::from_secs(10))
         .for_element(Locator::Css("svg.angle-chart"))
@@ -484,6 +486,7 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
     shot(&c, "eval-4b-detail-chart").await;
 
     // --- 2. The network is cut during the upload: kept, then sent once. ----------------------
+    c.goto(&format!("{}/evaluations", app.base)).await.unwrap();
     open_page(&c).await;
     start(&c, "E2E-002", "left").await;
     click_button(&c, "Virtual glove").await;
@@ -535,10 +538,18 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
     let alert = alert.expect("signing out with an unsent evaluation asks first");
-    assert!(alert.contains("1 evaluation has not reached the server"), "{alert}");
+    assert!(
+        alert.contains("1 evaluation has not reached the server"),
+        "{alert}"
+    );
     c.dismiss_alert().await.unwrap();
     assert!(
-        wait_for(&c, "return document.getElementById('outbox-list').children.length === 1", 5).await,
+        wait_for(
+            &c,
+            "return document.getElementById('outbox-list').children.length === 1",
+            5
+        )
+        .await,
         "still signed in, the evaluation still kept"
     );
     let items = server_evaluations(&mut api, "E2E-002").await;

@@ -171,7 +171,9 @@ mod tests {
 
     #[test]
     fn a_log_in_another_format_draws_nothing() {
-        assert!(angle_chart_svg(b"*0.01;0.02;0.98;0.1;0.2;0.3;100;200;300#\n", Limb::Left).is_none());
+        assert!(
+            angle_chart_svg(b"*0.01;0.02;0.98;0.1;0.2;0.3;100;200;300#\n", Limb::Left).is_none()
+        );
         assert!(angle_chart_svg(b"", Limb::Left).is_none());
         assert_eq!(time_label(65.0), "1:05");
         assert_eq!(nice_step(100.0), 20.0);
