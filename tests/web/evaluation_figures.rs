@@ -1,7 +1,7 @@
 //! Figures of the evaluation page (a benchmark, not a test: it asserts nothing about speed):
 //!
 //! ```sh
-//! cargo test --release --test web evaluation_figures -- --ignored --nocapture
+//! cargo test --test web evaluation_figures -- --ignored --nocapture
 //! ```
 //!
 //! prints the WebAssembly module's size (raw and gzip -9), the time from a Bluetooth
