@@ -2,7 +2,8 @@
 //! notes) and a patient's history, over HTTP on both engines; and in headless Chromium, printed
 //! to PDF on A4 and US Letter (screenshots and PDFs kept as artifacts).
 
-use crate::browser::{sign_in, start_browser};
+use crate::browser::sign_in;
+use crate::chrome::{Browser, screenshots};
 use crate::common::*;
 use crate::on_both_engines;
 use bioglove_core::session::Targets;
@@ -159,9 +160,11 @@ fn media_boxes(pdf: &[u8]) -> Vec<(f64, f64)> {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn reports_print_to_pdf_on_a4_and_letter() {
-    let Some((_driver, c, shots)) = start_browser().await else {
+    let Some(browser) = Browser::start().await else {
         return;
     };
+    let c = browser.client.clone();
+    let shots = screenshots();
     let app = TestApp::spawn(Engine::Sqlite).await.unwrap();
     let f = Fixture::seed(&app.db).await;
     let ids = plant(&app, &f).await;
@@ -228,7 +231,7 @@ async fn reports_print_to_pdf_on_a4_and_letter() {
         assert!(!media_boxes(&pdf).is_empty());
         std::fs::write(shots.join(format!("9-patient-report-{paper}.pdf")), &pdf).unwrap();
     }
-    c.close().await.unwrap();
+    browser.close().await;
     app.finish().await;
     eprintln!("screenshots and PDFs in {}", shots.display());
 }

@@ -4,11 +4,15 @@
 //! - [`query`]: the filter as the query string sends it;
 //! - [`views`]: the table, its rows and the pages;
 //! - [`admin`]: the administrators' table, re-validation and deletion;
-//! - [`export`]: the tables as CSV.
+//! - [`angle_chart`]: the detail page's chart of the angles, from the stored raw log;
+//! - [`export`]: the tables as CSV;
+//! - [`record`]: the evaluation page, where a new evaluation is measured.
 
 pub mod admin;
+pub mod angle_chart;
 pub mod export;
 pub mod query;
+pub mod record;
 pub mod views;
 
 use super::download::content_disposition;
@@ -40,6 +44,7 @@ pub fn router() -> Router<AppState> {
     Router::new()
         .route("/evaluations", get(list))
         .route("/evaluations/export.csv", get(export::user_export))
+        .route("/evaluations/new", get(record::page))
         .route("/evaluations/{id}", get(detail))
         .route(
             "/evaluations/{id}/discard",
@@ -119,6 +124,23 @@ async fn detail(
     let id = path_id(&id)?;
     let (_, e) = visible(&state, &me, id).await?;
     let raw = evals::raw_log_info(&state.db, id).await?;
+    let chart = match &raw {
+        Some(r) if r.size_bytes as usize <= angle_chart::MAX_CHART_LOG_BYTES => {
+            match evals::raw_log(&state.db, id).await? {
+                Some(log) => {
+                    let limb = e.limb;
+                    tokio::task::spawn_blocking(move || {
+                        angle_chart::angle_chart_svg(&log.content, limb)
+                    })
+                    .await
+                    .ok()
+                    .flatten()
+                }
+                None => None,
+            }
+        }
+        _ => None,
+    };
     let extras = uploads::extras(&state.db, &[id])
         .await?
         .remove(&id)
@@ -126,6 +148,7 @@ async fn detail(
     let dbs = extras.dbs.clone();
     let mut page = DetailPage::new(ctx, e, raw, extras, &me);
     page.dbs = dbs.map(|(session, t)| (session, views::setting_text(&t)));
+    page.chart = chart;
     Ok(render(&page))
 }
 

@@ -196,6 +196,8 @@ pub struct DetailPage {
     pub admin: bool,
     /// A DBS trial's session id and stimulation setting.
     pub dbs: Option<(i64, String)>,
+    /// The angles over the evaluation (SVG), when its raw log can be replayed.
+    pub chart: Option<String>,
 }
 
 /// A stimulation setting in words.
@@ -246,6 +248,7 @@ impl DetailPage {
             can_discard: !e.discarded && (me.is_admin || e.user_id == me.id),
             admin: me.is_admin,
             dbs: None,
+            chart: None,
             ctx,
             e,
         }
