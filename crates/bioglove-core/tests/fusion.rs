@@ -280,7 +280,7 @@ fn tracker_maps_mag_axes_and_times_updates_from_receive_times() {
     let start = tb(0.0, 0.0, 40.0);
     let (a, m) = still_readings(&start);
     let wire_mag = profile.mag_axes.to_wire_axes(m);
-    let mut tracker = ImuTracker::new(FilterConfig::default(), profile);
+    let mut tracker = ImuTracker::new(FilterConfig::madgwick_default(), profile);
     let q = tracker.push(&sample(10.0, a, Vector3::zeros(), wire_mag));
     assert!(
         angle_deg(&q, &start) < 1e-6,
@@ -322,7 +322,7 @@ fn tracker_falls_back_on_bad_times_and_rejects_implausible_fields() {
     let truth = tb(10.0, -10.0, 0.0);
     let (a, m) = still_readings(&truth);
     let w = profile.mag_axes.to_wire_axes(m);
-    let mut tracker = ImuTracker::new(FilterConfig::default(), profile);
+    let mut tracker = ImuTracker::new(FilterConfig::madgwick_default(), profile);
     tracker.push(&sample(1.0, a, Vector3::zeros(), w));
     tracker.push(&sample(1.0, a, Vector3::zeros(), w)); // same time
     tracker.push(&sample(0.5, a, Vector3::zeros(), w)); // backwards
@@ -841,9 +841,9 @@ fn tracker_gate_rejects_a_turned_field_of_unchanged_strength_and_keeps_the_headi
     };
     let wire = |v: Vector3<f64>| profile.mag_axes.to_wire_axes(v);
     let peer = MagObservation::new(&m, Some(&a));
-    let mut tracker = ImuTracker::new(FilterConfig::default(), profile);
+    let mut tracker = ImuTracker::new(FilterConfig::madgwick_default(), profile);
     // The same readings without any gate: the heading follows the disturbance.
-    let mut plain = FilterConfig::default().build();
+    let mut plain = FilterConfig::madgwick_default().build();
     let mut worst_gated: f64 = 0.0;
     let mut worst_plain: f64 = 0.0;
     for k in 0..=(20.0 / DT_22HZ) as usize {

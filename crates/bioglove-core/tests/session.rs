@@ -831,3 +831,75 @@ mod hostile {
         }
     }
 }
+
+#[test]
+fn quality_marks_count_rejected_fields_drops_and_calibration() {
+    let (limb, placement) = (Limb::Right, Placement::Top);
+    let mut s = session(limb, placement, AngleMethod::Anatomical);
+    feed(
+        &mut s,
+        &stream(limb, placement, &flexion_and_deviation_sweep()),
+    );
+    let clean = s.finish(Methodology::Active, "q-1").quality;
+    assert_eq!(clean.field_rejected_share, 0.0, "{clean:?}");
+    assert_eq!(clean.frames_dropped, 0);
+    assert!(!clean.mounting_calibrated);
+    assert!(clean.angle_uncertainty_deg > 5.0, "{clean:?}");
+
+    let mut disturbed = sweep_with_hand_disturbance(limb, placement);
+    // Lose one arm frame.
+    disturbed.remove(401);
+    let mut s = session(limb, placement, AngleMethod::Anatomical);
+    feed(&mut s, &disturbed);
+    let q = s.quality();
+    assert!(q.field_rejected_share > 0.05, "{q:?}");
+    assert_eq!(q.frames_dropped, 1);
+    assert!(q.frames_dropped_share > 0.0);
+    assert!(
+        q.angle_uncertainty_deg > clean.angle_uncertainty_deg,
+        "{q:?}"
+    );
+    let json = serde_json::to_value(s.finish(Methodology::Active, "q-2").quality).unwrap();
+    assert_eq!(json["frames_dropped"], 1);
+}
+
+#[test]
+fn a_mounting_calibration_is_used_for_the_angles() {
+    let (limb, placement) = (Limb::Right, Placement::Top);
+    // The hand IMU sits 12° off its nominal mount: its samples are those of a turned sensor.
+    let mount = UnitQuaternion::from_scaled_axis(Vector3::new(0.12, -0.15, 0.08));
+    let poses = flexion_and_deviation_sweep();
+    let mut samples = stream(limb, placement, &poses);
+    for s in samples.iter_mut().filter(|s| s.imu == ImuId::Hand) {
+        let mapping = DeviceProfile::GLOVE.mag_axes;
+        s.accel_g = mount.inverse() * s.accel_g;
+        s.gyro_dps = mount.inverse() * s.gyro_dps;
+        s.mag_mg = mapping.to_wire_axes(mount.inverse() * mapping.to_sensor_axes(s.mag_mg));
+    }
+    // The end of the hold after the ramp to 60° flexion.
+    let hold_end = 2 * (20 + 90 + 10);
+    let flexion = |s: &mut EvaluationSession| {
+        feed(s, &samples[..hold_end]);
+        s.live().angles.unwrap()
+    };
+    let mut plain = session(limb, placement, AngleMethod::Anatomical);
+    let off = flexion(&mut plain);
+    let mut setup = EvaluationSetup::new("P-17", limb, placement);
+    setup.mounting_calibration = Some(bioglove_core::wrist::MountingCalibration {
+        hand: mount,
+        arm: UnitQuaternion::identity(),
+    });
+    let mut calibrated = EvaluationSession::new(setup, START_MS).unwrap();
+    let on = flexion(&mut calibrated);
+    let err = |a: WristAngles| {
+        (a.flexion_extension_deg - 60.0)
+            .abs()
+            .max(a.radial_ulnar_deg.abs())
+    };
+    assert!(err(off) > 4.0, "{off:?}");
+    assert!(err(on) < 1.0, "{on:?}");
+    assert!(calibrated.quality().mounting_calibrated);
+    // Taking it away again goes back to the nominal mounts.
+    calibrated.set_mounting_calibration(None);
+    assert!(!calibrated.quality().mounting_calibrated);
+}

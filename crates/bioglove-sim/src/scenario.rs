@@ -748,7 +748,51 @@ fn catalog() -> Vec<Scenario> {
     out
 }
 
+/// The mounting calibration procedure ([`bioglove_core::wrist::mounting`]): seconds
+/// [0, [`CALIBRATION_NEUTRAL_END_S`]) neutral thumb-up and still, then flexion/extension until
+/// [`CALIBRATION_FLEXION_END_S`], then radial/ulnar deviation until
+/// [`CALIBRATION_DURATION_S`].
+pub const CALIBRATION_NEUTRAL_END_S: f64 = 3.0;
+/// End of the calibration's flexion/extension step, seconds.
+pub const CALIBRATION_FLEXION_END_S: f64 = 9.0;
+/// Duration of the calibration procedure, seconds.
+pub const CALIBRATION_DURATION_S: f64 = 15.0;
+
+/// Keys going `base → +a → −a → +a → −a → base` between `start_s` and `end_s`.
+fn swing_keys(start_s: f64, end_s: f64, amplitude: f64) -> Track {
+    let step = (end_s - start_s) / 8.0;
+    let values = [0.0, amplitude, -amplitude, amplitude, -amplitude, 0.0];
+    let times = [0.0, 1.0, 3.0, 5.0, 7.0, 8.0];
+    Track::Keys(
+        times
+            .iter()
+            .zip(values)
+            .map(|(t, value)| Key {
+                t_s: start_s + t * step,
+                value,
+            })
+            .collect(),
+    )
+}
+
 impl Scenario {
+    /// The mounting calibration procedure, forearm horizontal and thumb-up (see
+    /// [`CALIBRATION_DURATION_S`]): neutral, then flexion/extension ±40°, then deviation ±20°.
+    pub fn mounting_calibration() -> Scenario {
+        let thumb_up = PRON_POSTURES[0];
+        let mut motion = motion_with(&thumb_up, Dof::Flexion, Track::Constant(0.0));
+        motion.flexion_deg = swing_keys(CALIBRATION_NEUTRAL_END_S, CALIBRATION_FLEXION_END_S, 40.0);
+        motion.deviation_deg = swing_keys(CALIBRATION_FLEXION_END_S, CALIBRATION_DURATION_S, 20.0);
+        Scenario {
+            name: "mounting_calibration".into(),
+            description: "the mounting calibration: 3 s neutral thumb-up, 6 s flexion/extension ±40°, 6 s deviation ±20°".into(),
+            duration_s: CALIBRATION_DURATION_S,
+            motion,
+            disturbances: Vec::new(),
+            rigidity: None,
+        }
+    }
+
     /// Names and descriptions of every library scenario.
     pub fn list() -> Vec<ScenarioInfo> {
         catalog()

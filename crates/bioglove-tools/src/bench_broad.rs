@@ -45,8 +45,9 @@ pub struct BenchBroadArgs {
     /// Omitted: the native rate.
     #[arg(long)]
     pub rate: Option<f64>,
-    /// Filters, comma separated: `default`, `madgwick` (β 0.106), `mahony` (Kp 0.8, Ki 0.005);
-    /// gains may follow after colons: `madgwick:0.08`, `mahony:kp=1:ki=0.3`.
+    /// Filters, comma separated: `default` (VQF), `vqf` (τ_acc 3 s, τ_mag 9 s), `madgwick`
+    /// (β 0.106), `mahony` (Kp 0.8, Ki 0.005); gains may follow after colons: `vqf:2:20`,
+    /// `madgwick:0.08`, `mahony:kp=1:ki=0.3`.
     #[arg(long, value_delimiter = ',', default_value = "default,madgwick,mahony")]
     pub filter: Vec<String>,
     /// Only trials whose file name contains this text.
@@ -522,7 +523,7 @@ mod tests {
         // field points along sensor +y, so the sensor's y is north: q_ref = identity in ENU.
         let text = TEXT.replace("0.1,0,0", "0,0,0").replace("0.3,0,0", "0,0,0");
         let t = parse_trial("x".into(), text.as_bytes()).unwrap();
-        let est = run_filter(&t, &FilterConfig::default(), RunOptions::default());
+        let est = run_filter(&t, &FilterConfig::madgwick_default(), RunOptions::default());
         let (err, n) = score(&t, &est).unwrap();
         assert_eq!(n, 2);
         // Exact readings still move Madgwick by its β·dt step (0.02° here), nothing more.

@@ -1,7 +1,9 @@
 //! `bioglove bench sim`: wrist-angle accuracy on the simulator's scenarios.
 //!
 //! Every scenario is simulated once per condition (`ideal`, `misaligned`,
-//! `magnetic_disturbance`, `misaligned_neutral`) with the same seed, so only the condition differs. The simulated BLE
+//! `magnetic_disturbance`, `misaligned_neutral`, `disturbance_sudden`, `disturbance_slow`,
+//! `disturbance_at_start`, `misaligned_calibrated`; see [`Condition`]) with the same seed, so only
+//! the condition differs. The simulated BLE
 //! notifications go through the real wire decoder into an evaluation session (the per-IMU
 //! filters, the hand/arm pairing and both angle methods of a live evaluation); each pair's angles
 //! are compared with the truth of the loop they were sampled in. Reported per scenario, method,
@@ -15,10 +17,14 @@ use anyhow::{Context, bail};
 use bioglove_core::fusion::FilterConfig;
 use bioglove_core::protocol::{Decoder, Event};
 use bioglove_core::session::{EvaluationSession, EvaluationSetup};
-use bioglove_core::wrist::WristAngles;
-use bioglove_core::{ImuId, Limb, Placement};
+use bioglove_core::wrist::{
+    CalibrationPhase, MountingCalibration, MountingCalibrator, WristAngles,
+};
+use bioglove_core::{ImuId, ImuSample, Limb, Placement};
 use bioglove_sim::kinematics::random_misalignment;
-use bioglove_sim::scenario::LEAD_IN_S;
+use bioglove_sim::scenario::{
+    CALIBRATION_DURATION_S, CALIBRATION_FLEXION_END_S, CALIBRATION_NEUTRAL_END_S, LEAD_IN_S,
+};
 use bioglove_sim::{MagneticDisturbance, Scenario, SimConfig, TruthRow, simulate};
 use serde::Serialize;
 
@@ -29,6 +35,11 @@ use crate::tune::grid::parallel_map;
 /// Scenarios left out by default: `metal_instrument` is `flexion_palm_down` with a disturbance,
 /// which the `magnetic_disturbance` condition applies to every scenario anyway.
 const EXCLUDED: [&str; 1] = ["metal_instrument"];
+
+/// The targets for every row: RMSE over the static holds and over everything, degrees.
+pub const TARGET_STATIC_DEG: f64 = 1.0;
+/// See [`TARGET_STATIC_DEG`].
+pub const TARGET_ALL_DEG: f64 = 2.0;
 
 /// The three movements, in [`WristAngles`] order of the report.
 pub const MOVEMENTS: [&str; 3] = ["flexion_extension", "radial_ulnar", "pronation_supination"];
@@ -49,15 +60,63 @@ pub enum Condition {
     /// method). Only scenarios that start thumb-up with a straight wrist; scored after the
     /// capture.
     MisalignedNeutral,
+    /// A field of half the Earth's strength (240 mG) added at the hand IMU at once (0.1 s)
+    /// after the lead-in, staying to the end; its direction is one of
+    /// [`DISTURBANCE_DIRECTIONS`], a different one per scenario.
+    DisturbanceSudden,
+    /// The same field coming in slowly (over 10 s) after the lead-in, staying to the end.
+    DisturbanceSlow,
+    /// The same field present from the start (before the filters have a heading), leaving
+    /// slowly (over 10 s) from the middle of the scenario: the start-up must not lock a wrong
+    /// heading in.
+    DisturbanceAtStart,
+    /// Each IMU turned by `--calibration-misalignment-deg` (15°) about a random axis, then the
+    /// mounting calibration procedure ([`Scenario::mounting_calibration`], simulated with the
+    /// same glove) run before the scenario and its result given to the session.
+    MisalignedCalibrated,
+}
+
+/// Directions (earth frame, NWU) of the added field of the `disturbance_*` conditions: along and
+/// against each axis and four oblique ones, so that the library as a whole sees every kind
+/// (horizontal ones turn the heading, vertical ones the dip and strength).
+pub const DISTURBANCE_DIRECTIONS: [[f64; 3]; 10] = [
+    [1.0, 0.0, 0.0],
+    [-1.0, 0.0, 0.0],
+    [0.0, 1.0, 0.0],
+    [0.0, -1.0, 0.0],
+    [0.0, 0.0, 1.0],
+    [0.0, 0.0, -1.0],
+    [1.0, 1.0, 1.0],
+    [-1.0, 1.0, -1.0],
+    [1.0, -1.0, -1.0],
+    [-1.0, -1.0, 1.0],
+];
+
+/// Strength of the `disturbance_*` conditions' field, mG: half of the simulator's 480 mG.
+pub const HALF_FIELD_MG: f64 = 240.0;
+
+/// The direction a scenario gets in the `disturbance_*` conditions (from its name, so that the
+/// choice does not depend on which scenarios run).
+pub fn disturbance_direction(scenario: &str) -> [f64; 3] {
+    // FNV-1a: stable across platforms and releases, unlike the standard hasher.
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in scenario.bytes() {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    DISTURBANCE_DIRECTIONS[(h % DISTURBANCE_DIRECTIONS.len() as u64) as usize]
 }
 
 impl Condition {
     /// All conditions.
-    pub const ALL: [Condition; 4] = [
+    pub const ALL: [Condition; 8] = [
         Condition::Ideal,
         Condition::Misaligned,
         Condition::MagneticDisturbance,
         Condition::MisalignedNeutral,
+        Condition::DisturbanceSudden,
+        Condition::DisturbanceSlow,
+        Condition::DisturbanceAtStart,
+        Condition::MisalignedCalibrated,
     ];
 
     /// The name in the report.
@@ -67,6 +126,10 @@ impl Condition {
             Condition::Misaligned => "misaligned",
             Condition::MagneticDisturbance => "magnetic_disturbance",
             Condition::MisalignedNeutral => "misaligned_neutral",
+            Condition::DisturbanceSudden => "disturbance_sudden",
+            Condition::DisturbanceSlow => "disturbance_slow",
+            Condition::DisturbanceAtStart => "disturbance_at_start",
+            Condition::MisalignedCalibrated => "misaligned_calibrated",
         }
     }
 }
@@ -92,6 +155,9 @@ pub struct BenchSimArgs {
     /// Mounting misalignment of each IMU in the `misaligned` condition, degrees.
     #[arg(long, default_value_t = 5.0)]
     pub misalignment_deg: f64,
+    /// Mounting misalignment of each IMU in the `misaligned_calibrated` condition, degrees.
+    #[arg(long, default_value_t = 15.0)]
+    pub calibration_misalignment_deg: f64,
     /// Peak extra field at the hand IMU in the `magnetic_disturbance` condition, mG.
     #[arg(long, default_value_t = 300.0)]
     pub disturbance_mg: f64,
@@ -107,7 +173,8 @@ pub struct BenchSimArgs {
     /// Print every result row, not only the summary (text output).
     #[arg(long)]
     pub all: bool,
-    /// Orientation filter of both IMUs: `default`, `madgwick[:beta]`, `mahony[:kp:ki]`.
+    /// Orientation filter of both IMUs: `default` (VQF), `vqf[:tau_acc:tau_mag]`, `madgwick[:beta]`,
+    /// `mahony[:kp:ki]`.
     #[arg(long, default_value = "default", value_parser = parse_filter)]
     pub filter: FilterConfig,
     /// Worker threads (default: all cores).
@@ -180,6 +247,10 @@ pub fn run_one(
         Condition::Misaligned | Condition::MisalignedNeutral => {
             config.misalignment_deg = random_misalignment(args.seed, args.misalignment_deg)
         }
+        Condition::MisalignedCalibrated => {
+            config.misalignment_deg =
+                random_misalignment(args.seed, args.calibration_misalignment_deg)
+        }
         Condition::MagneticDisturbance => {
             // Approaches after the lead-in, stays for most of the movement, leaves before the end.
             let start_s = LEAD_IN_S + 1.0;
@@ -192,6 +263,35 @@ pub fn run_one(
                 hold_s,
                 peak_mg: args.disturbance_mg,
                 direction_earth: [0.3, 1.0, 0.2],
+            });
+        }
+        Condition::DisturbanceSudden | Condition::DisturbanceSlow => {
+            let ramp_s = if condition == Condition::DisturbanceSudden {
+                0.1
+            } else {
+                10.0
+            };
+            config.disturbances.push(MagneticDisturbance {
+                imu: ImuId::Hand,
+                start_s: LEAD_IN_S,
+                ramp_s,
+                // Past the end: it never leaves.
+                hold_s: scenario.duration_s,
+                peak_mg: HALF_FIELD_MG,
+                direction_earth: disturbance_direction(&scenario.name),
+            });
+        }
+        Condition::DisturbanceAtStart => {
+            // Full strength from before the first frame; leaves over 10 s from the middle.
+            let ramp_s = 10.0;
+            let leave_s = 0.5 * scenario.duration_s;
+            config.disturbances.push(MagneticDisturbance {
+                imu: ImuId::Hand,
+                start_s: -ramp_s,
+                ramp_s,
+                hold_s: leave_s,
+                peak_mg: HALF_FIELD_MG,
+                direction_earth: disturbance_direction(&scenario.name),
             });
         }
     }
@@ -208,6 +308,12 @@ pub fn run_one(
     let mut setup = EvaluationSetup::new("bench", limb, placement);
     setup.profile = config.profile;
     setup.filter = args.filter;
+    if condition == Condition::MisalignedCalibrated {
+        setup.mounting_calibration = Some(
+            calibrate_mounting(&config, placement)
+                .with_context(|| format!("{}: mounting calibration", scenario.name))?,
+        );
+    }
     let mut session = EvaluationSession::new(setup, 0)
         .map_err(|e| anyhow::anyhow!("cannot start a session: {e}"))?;
     let mut decoder = Decoder::with_profile(&config.profile);
@@ -288,6 +394,53 @@ pub fn run_one(
     Ok(score(&scenario.name, condition, &errors))
 }
 
+/// Runs the mounting calibration procedure on the simulated glove of `config` and returns what
+/// it finds. Each phase leaves 0.3 s at its ends out (the movements start and stop there).
+pub fn calibrate_mounting(
+    config: &SimConfig,
+    placement: Placement,
+) -> anyhow::Result<MountingCalibration> {
+    let sim = simulate(&Scenario::mounting_calibration(), config)?;
+    let mut decoder = Decoder::with_profile(&config.profile);
+    let mut calibrator = MountingCalibrator::new(placement);
+    let mut events = Vec::new();
+    let mut hand: Option<ImuSample> = None;
+    let margin = 0.3;
+    for n in &sim.notifications {
+        events.clear();
+        decoder.push(&n.bytes, n.receive_t_s, &mut events);
+        for event in &events {
+            let Event::Sample(sample) = event else {
+                hand = None;
+                continue;
+            };
+            match sample.imu {
+                ImuId::Hand => hand = Some(*sample),
+                ImuId::Arm => {
+                    let Some(h) = hand.take() else { continue };
+                    let t = sample.t_s;
+                    let phase = if (margin..CALIBRATION_NEUTRAL_END_S - margin).contains(&t) {
+                        CalibrationPhase::Neutral
+                    } else if (CALIBRATION_NEUTRAL_END_S + margin
+                        ..CALIBRATION_FLEXION_END_S - margin)
+                        .contains(&t)
+                    {
+                        CalibrationPhase::FlexionExtension
+                    } else if (CALIBRATION_FLEXION_END_S + margin..CALIBRATION_DURATION_S - margin)
+                        .contains(&t)
+                    {
+                        CalibrationPhase::Deviation
+                    } else {
+                        continue;
+                    };
+                    calibrator.push(phase, h.gyro_dps, sample.gyro_dps);
+                }
+            }
+        }
+    }
+    Ok(calibrator.estimate()?)
+}
+
 /// The report rows of one scenario and condition from its errors (`errors[method][movement]`:
 /// each scored pair's error in degrees and whether the truth held still).
 fn score(scenario: &str, condition: Condition, errors: &Errors) -> Vec<ResultRow> {
@@ -316,6 +469,10 @@ fn score(scenario: &str, condition: Condition, errors: &Errors) -> Vec<ResultRow
 pub fn bench(args: &BenchSimArgs) -> anyhow::Result<Report> {
     if !(args.misalignment_deg.is_finite() && (0.0..=90.0).contains(&args.misalignment_deg)) {
         bail!("--misalignment-deg must be between 0 and 90");
+    }
+    let cal = args.calibration_misalignment_deg;
+    if !(cal.is_finite() && (0.0..=45.0).contains(&cal)) {
+        bail!("--calibration-misalignment-deg must be between 0 and 45");
     }
     if !(args.disturbance_mg.is_finite() && args.disturbance_mg >= 0.0) {
         bail!("--disturbance-mg must be a number >= 0");
@@ -389,6 +546,11 @@ pub fn run(args: &BenchSimArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Whether a row misses the targets.
+pub fn over_target(r: &ResultRow) -> bool {
+    r.rmse_static.is_some_and(|v| v > TARGET_STATIC_DEG) || !(r.rmse_all <= TARGET_ALL_DEG)
+}
+
 /// The text report: per condition, method and movement the mean RMSEs over the scenarios and
 /// the worst error with its scenario; with `all`, every row.
 pub fn summary_text(report: &Report, all: bool) -> String {
@@ -434,6 +596,39 @@ pub fn summary_text(report: &Report, all: bool) -> String {
             }
         }
     }
+    let _ = writeln!(
+        s,
+        "\nRows over the targets (RMSE static ≤ {TARGET_STATIC_DEG}°, RMSE all ≤ {TARGET_ALL_DEG}°)\n"
+    );
+    let _ = writeln!(
+        s,
+        "| Condition | Method | Rows over target | Worst RMSE static | Worst RMSE all |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for condition in Condition::ALL {
+        for method in METHODS {
+            let rows: Vec<&ResultRow> = report
+                .results
+                .iter()
+                .filter(|r| r.condition == condition.name() && r.method == method)
+                .collect();
+            if rows.is_empty() {
+                continue;
+            }
+            let over = rows.iter().filter(|r| over_target(r)).count();
+            let worst_static = rows
+                .iter()
+                .filter_map(|r| r.rmse_static)
+                .fold(0.0, f64::max);
+            let worst_all = rows.iter().map(|r| r.rmse_all).fold(0.0, f64::max);
+            let _ = writeln!(
+                s,
+                "| {} | {method} | {over} of {} | {worst_static:.2} | {worst_all:.2} |",
+                condition.name(),
+                rows.len()
+            );
+        }
+    }
     if all {
         let _ = writeln!(
             s,
@@ -460,6 +655,84 @@ pub fn summary_text(report: &Report, all: bool) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn args(filter: FilterConfig) -> BenchSimArgs {
+        BenchSimArgs {
+            json: false,
+            scenario: Vec::new(),
+            condition: Vec::new(),
+            seed: 1,
+            misalignment_deg: 15.0,
+            calibration_misalignment_deg: 15.0,
+            disturbance_mg: 300.0,
+            settle_s: 1.0,
+            limb: LimbArg::Right,
+            placement: PlacementArg::Top,
+            all: false,
+            filter,
+            threads: Some(1),
+        }
+    }
+
+    fn worst_default_rmse(rows: &[ResultRow]) -> f64 {
+        rows.iter()
+            .filter(|r| r.method == "default" && r.movement != "pronation_supination")
+            .map(|r| r.rmse_all)
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn mounting_calibration_removes_a_15_degree_misalignment() {
+        let a = args(FilterConfig::default());
+        let scenario = Scenario::by_name("radial_palm_down").unwrap();
+        let misaligned = run_one(&scenario, Condition::Misaligned, &a).unwrap();
+        let calibrated = run_one(&scenario, Condition::MisalignedCalibrated, &a).unwrap();
+        let (before, after) = (
+            worst_default_rmse(&misaligned),
+            worst_default_rmse(&calibrated),
+        );
+        assert!(before > 4.0, "15° should show: {before}°");
+        assert!(after < 0.5 * before && after < 2.5, "{before}° → {after}°");
+    }
+
+    #[test]
+    fn the_calibration_finds_the_simulated_mounts() {
+        let config = SimConfig {
+            misalignment_deg: random_misalignment(3, 15.0),
+            ..SimConfig::default()
+        };
+        let cal = calibrate_mounting(&config, Placement::Top).unwrap();
+        for (imu, deg) in [ImuId::Hand, ImuId::Arm]
+            .into_iter()
+            .zip(cal.deviation_from_nominal_deg(Placement::Top))
+        {
+            assert!((deg - 15.0).abs() < 2.0, "{imu:?}: {deg}°");
+        }
+    }
+
+    #[test]
+    fn disturbance_directions_are_spread_and_targets_judged() {
+        let names: Vec<String> = Scenario::list().into_iter().map(|i| i.name).collect();
+        let mut used: Vec<[f64; 3]> = names.iter().map(|n| disturbance_direction(n)).collect();
+        used.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        used.dedup();
+        assert!(used.len() >= 8, "{used:?}");
+        let row = |rmse_static, rmse_all| ResultRow {
+            scenario: "s".into(),
+            method: "default",
+            condition: "ideal",
+            movement: "radial_ulnar",
+            rmse_static,
+            rmse_all,
+            max_abs: 0.0,
+            samples: 1,
+            static_samples: 1,
+        };
+        assert!(!over_target(&row(Some(1.0), 2.0)));
+        assert!(over_target(&row(Some(1.1), 1.0)));
+        assert!(over_target(&row(None, 2.1)));
+        assert!(over_target(&row(None, f64::NAN)));
+    }
 
     #[test]
     fn static_rmse_takes_the_static_holds_only_and_is_none_without_any() {

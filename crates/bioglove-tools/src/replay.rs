@@ -37,7 +37,8 @@ pub struct ReplayArgs {
     /// Wrist-angle method: `default` (anatomical) or `thesis`.
     #[arg(long, default_value = "default", value_parser = parse_method)]
     pub method: AngleMethod,
-    /// Orientation filter: `default`, `madgwick[:beta]`, `mahony[:kp:ki]`.
+    /// Orientation filter: `default` (VQF), `vqf[:tau_acc:tau_mag]`, `madgwick[:beta]`,
+    /// `mahony[:kp:ki]`.
     #[arg(long, default_value = "default", value_parser = parse_filter)]
     pub filter: FilterConfig,
     /// Limb (default: the raw log's, else right).

@@ -202,7 +202,12 @@ fn gains_json(c: &FilterConfig) -> serde_json::Value {
     match *c {
         FilterConfig::Madgwick { beta } => json!({ "beta": beta }),
         FilterConfig::Mahony { kp, ki } => json!({ "kp": kp, "ki": ki }),
-        FilterConfig::Vqf { tau_acc, tau_mag } => json!({ "tau_acc": tau_acc, "tau_mag": tau_mag }),
+        FilterConfig::Vqf {
+            tau_acc,
+            tau_mag,
+            lag,
+            coning,
+        } => json!({ "tau_acc": tau_acc, "tau_mag": tau_mag, "lag": lag, "coning": coning }),
     }
 }
 
@@ -210,8 +215,13 @@ fn gains_text(c: &FilterConfig) -> String {
     match *c {
         FilterConfig::Madgwick { beta } => format!("β = {beta}"),
         FilterConfig::Mahony { kp, ki } => format!("Kp = {kp}, Ki = {ki}"),
-        FilterConfig::Vqf { tau_acc, tau_mag } => {
-            format!("τ_acc = {tau_acc} s, τ_mag = {tau_mag} s")
+        FilterConfig::Vqf {
+            tau_acc,
+            tau_mag,
+            lag,
+            coning,
+        } => {
+            format!("τ_acc = {tau_acc} s, τ_mag = {tau_mag} s, lag = {lag}, coning = {coning}")
         }
     }
 }

@@ -62,6 +62,16 @@
 //! refuses and how a filter designed for a fixed rate copes with a variable dt is in its
 //! [module docs](vqf).
 //!
+//! **The default** ([`FilterConfig::default`]) is VQF with its [`StepModel`] for low rates (the
+//! accelerometer and magnetometer turned forward by half the step's rotation, the coning term in
+//! the gyro step). `bioglove bench broad --data DIR --rate 22`, mean total / heading /
+//! inclination RMSE over the 14 developer trials: VQF 5.09° / 4.38° / 2.30°, the default
+//! 2.84° / 2.61° / 0.96° (fast rotation, trial 07: 11.21° → 3.36°; stationary magnet, trial 29:
+//! 15.52° → 2.51°; the fast-translation trials 16 and 18 lose about 1.5°). At the native rate
+//! the step model changes little (1.99° against VQF's 1.97°: native samples are not averages).
+//! Neither figure depends on tuned gains: τ_acc and τ_mag are the reference's, and a sweep
+//! (τ_acc 1…6 s × τ_mag 5…15 s) moves the 22 Hz mean by less than 0.6°.
+//!
 //! `bioglove bench broad` runs these filters on BROAD: on the 14 developer trials Madgwick
 //! β = 0.106 gives mean total RMSEs of 4.35° (native rate) and 7.31° (22 Hz blocks), every trial
 //! within 0.005° of the dataset's Python reference figures when its zero-gyro quirk (below) is
@@ -81,7 +91,7 @@ pub mod vqf;
 pub use madgwick::Madgwick;
 pub use mahony::Mahony;
 pub use tracker::{ImuTracker, MAX_DT_S, MagContext, MagGate, MagObservation, MagRejection};
-pub use vqf::{DEFAULT_VQF_TAU_ACC_S, DEFAULT_VQF_TAU_MAG_S, Vqf};
+pub use vqf::{DEFAULT_VQF_TAU_ACC_S, DEFAULT_VQF_TAU_MAG_S, StepModel, Vqf};
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -115,6 +125,13 @@ pub trait OrientationFilter: Send {
 
     /// Whether the first usable reading has set the state yet.
     fn is_initialised(&self) -> bool;
+
+    /// For a filter whose estimate is a magnetometer-free (6D) one turned about the vertical by a
+    /// separate heading offset (VQF's δ), that offset, radians; `None` for the others. The
+    /// session's [`crate::wrist::RelativeHeadingGuard`] needs it.
+    fn heading_offset_rad(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// Which filter, with its gains. Serialisable so a session can record what it used.
@@ -139,13 +156,23 @@ pub enum FilterConfig {
         tau_acc: f64,
         /// Heading correction time constant τ_mag, s.
         tau_mag: f64,
+        /// Fraction of a step by which accelerometer and magnetometer readings lag its end
+        /// ([`StepModel::lag`]); 0 = VQF's own model.
+        #[serde(default)]
+        lag: f64,
+        /// Coning term in the gyro step ([`StepModel::coning`]).
+        #[serde(default)]
+        coning: bool,
     },
 }
 
 impl Default for FilterConfig {
-    /// Madgwick with the thesis's global β = 0.106.
+    /// VQF with the low-rate step model ([`FilterConfig::glove_default`]): the most accurate
+    /// filter here on BROAD at the glove's 22 Hz and on the simulator (figures in the
+    /// [module docs](self)). Madgwick, the thesis's filter, stays selectable as
+    /// [`FilterConfig::madgwick_default`], plain VQF as [`FilterConfig::vqf_default`].
     fn default() -> Self {
-        FilterConfig::Madgwick { beta: DEFAULT_BETA }
+        FilterConfig::glove_default()
     }
 }
 
@@ -189,6 +216,19 @@ impl FilterConfig {
         FilterConfig::Vqf {
             tau_acc: DEFAULT_VQF_TAU_ACC_S,
             tau_mag: DEFAULT_VQF_TAU_MAG_S,
+            lag: 0.0,
+            coning: false,
+        }
+    }
+
+    /// The default: VQF with the reference's time constants and the [`StepModel`] for readings
+    /// averaged over each step (lag 0.5, coning term on).
+    pub const fn glove_default() -> Self {
+        FilterConfig::Vqf {
+            tau_acc: DEFAULT_VQF_TAU_ACC_S,
+            tau_mag: DEFAULT_VQF_TAU_MAG_S,
+            lag: 0.5,
+            coning: true,
         }
     }
 
@@ -197,7 +237,16 @@ impl FilterConfig {
         match *self {
             FilterConfig::Madgwick { beta } => Box::new(Madgwick::new(beta)),
             FilterConfig::Mahony { kp, ki } => Box::new(Mahony::new(kp, ki)),
-            FilterConfig::Vqf { tau_acc, tau_mag } => Box::new(Vqf::new(tau_acc, tau_mag)),
+            FilterConfig::Vqf {
+                tau_acc,
+                tau_mag,
+                lag,
+                coning,
+            } => Box::new(Vqf::with_step_model(
+                tau_acc,
+                tau_mag,
+                StepModel { lag, coning },
+            )),
         }
     }
 
@@ -227,8 +276,8 @@ impl FilterConfig {
             ),
             "vqf" => (
                 "vqf",
-                &["tau_acc", "tau_mag"],
-                vec![DEFAULT_VQF_TAU_ACC_S, DEFAULT_VQF_TAU_MAG_S],
+                &["tau_acc", "tau_mag", "lag", "coning"],
+                vec![DEFAULT_VQF_TAU_ACC_S, DEFAULT_VQF_TAU_MAG_S, 0.0, 0.0],
             ),
             _ => return Err(ParseFilterError::UnknownFilter(name.to_string())),
         };
@@ -267,10 +316,28 @@ impl FilterConfig {
                 kp: values[0],
                 ki: values[1],
             },
-            "vqf" => FilterConfig::Vqf {
-                tau_acc: values[0],
-                tau_mag: values[1],
-            },
+            "vqf" => {
+                if values[2] > 1.0 {
+                    return Err(ParseFilterError::BadParameter {
+                        filter,
+                        param: format!("lag={}", values[2]),
+                        reason: "lag must lie in 0..=1",
+                    });
+                }
+                if values[3] != 0.0 && values[3] != 1.0 {
+                    return Err(ParseFilterError::BadParameter {
+                        filter,
+                        param: format!("coning={}", values[3]),
+                        reason: "coning must be 0 or 1",
+                    });
+                }
+                FilterConfig::Vqf {
+                    tau_acc: values[0],
+                    tau_mag: values[1],
+                    lag: values[2],
+                    coning: values[3] == 1.0,
+                }
+            }
             _ => FilterConfig::default(),
         })
     }
@@ -429,6 +496,13 @@ mod tests {
             Ok(FilterConfig::Madgwick { beta: 0.106 })
         );
         assert_eq!(FilterConfig::parse("Default"), Ok(FilterConfig::default()));
+        // VQF with the step model is the default; Madgwick and Mahony stay selectable by name.
+        assert_eq!(FilterConfig::default(), FilterConfig::glove_default());
+        assert_eq!(FilterConfig::default().name(), "vqf");
+        assert_eq!(
+            FilterConfig::parse("vqf:lag=0.5:coning=1"),
+            Ok(FilterConfig::default())
+        );
         assert_eq!(
             FilterConfig::parse("madgwick:0.08"),
             Ok(FilterConfig::Madgwick { beta: 0.08 })
@@ -457,7 +531,18 @@ mod tests {
             FilterConfig::parse("vqf:2:tau_mag=20"),
             Ok(FilterConfig::Vqf {
                 tau_acc: 2.0,
-                tau_mag: 20.0
+                tau_mag: 20.0,
+                lag: 0.0,
+                coning: false,
+            })
+        );
+        assert_eq!(
+            FilterConfig::parse("vqf:lag=0.5:coning=1"),
+            Ok(FilterConfig::Vqf {
+                tau_acc: DEFAULT_VQF_TAU_ACC_S,
+                tau_mag: DEFAULT_VQF_TAU_MAG_S,
+                lag: 0.5,
+                coning: true,
             })
         );
     }
@@ -477,7 +562,9 @@ mod tests {
             "madgwick:nan",
             "madgwick:inf",
             "vqf:tau=1",
-            "vqf:1:2:3",
+            "vqf:1:2:3:4:5",
+            "vqf:lag=1.5",
+            "vqf:coning=0.5",
         ] {
             assert!(
                 matches!(
@@ -504,11 +591,19 @@ mod tests {
 
     #[test]
     fn config_serde_round_trip() {
+        // A configuration recorded before the step model existed still reads.
+        assert_eq!(
+            serde_json::from_str::<FilterConfig>(r#"{"filter":"vqf","tau_acc":3.0,"tau_mag":9.0}"#)
+                .unwrap(),
+            FilterConfig::vqf_default()
+        );
         for cfg in [
             FilterConfig::Mahony { kp: 0.5, ki: 0.01 },
             FilterConfig::Vqf {
                 tau_acc: 2.0,
                 tau_mag: 12.0,
+                lag: 0.5,
+                coning: true,
             },
         ] {
             let text = serde_json::to_string(&cfg).unwrap();
@@ -516,7 +611,7 @@ mod tests {
         }
         assert_eq!(
             serde_json::to_string(&FilterConfig::vqf_default()).unwrap(),
-            r#"{"filter":"vqf","tau_acc":3.0,"tau_mag":9.0}"#
+            r#"{"filter":"vqf","tau_acc":3.0,"tau_mag":9.0,"lag":0.0,"coning":false}"#
         );
     }
 }

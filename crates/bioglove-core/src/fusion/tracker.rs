@@ -594,6 +594,11 @@ impl ImuTracker {
         self.filter.orientation()
     }
 
+    /// The filter's heading offset ([`super::OrientationFilter::heading_offset_rad`]).
+    pub fn heading_offset_rad(&self) -> Option<f64> {
+        self.filter.heading_offset_rad()
+    }
+
     /// Magnetometer readings rejected so far (each gave an IMU-only update).
     pub fn mag_rejections(&self) -> u64 {
         self.gate.rejections()

@@ -80,6 +80,7 @@ use super::{OrientationFilter, dps_to_rad_s, usable};
 use crate::accuracy::enu_to_nwu;
 use crate::euler::tait_bryan_zyx;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
 use vqf_rs::{Coefficients, Params, State, VQF};
 
 /// Default accelerometer time constant τ_acc, s (the paper's and the reference's).
@@ -120,6 +121,36 @@ pub struct Vqf {
     /// Running mean of dt; `None` until the first one.
     mean_dt_s: Option<f64>,
     initialised: bool,
+    /// Step model for low rates (see [`StepModel`]).
+    step_model: StepModel,
+    /// The previous step's bias-corrected rotation vector, rad (for the coning term).
+    previous_step_rad: Option<Vector3<f64>>,
+}
+
+/// How a reading relates to the step that ends with it, for rates where one step turns the sensor
+/// by several degrees (the glove's 22 Hz: 45 ms at 300 °/s is 13.5°).
+///
+/// VQF integrates each gyro reading as a constant rate over the whole step and takes the
+/// accelerometer and magnetometer as readings at the step's end. A sensor that averages over the
+/// step (BROAD's 22 Hz blocks, or a low-pass filter's group delay) reports the mean of each
+/// quantity, whose accelerometer and magnetometer directions belong to the middle of the step:
+/// taken for the end they are turned back by half the step's rotation, which VQF's heading and
+/// inclination corrections then follow. Two corrections for that:
+/// - `lag`: the accelerometer and magnetometer readings are turned forward by that fraction of
+///   the step's gyro rotation (0: readings at the step's end, VQF's own model; 0.5: readings
+///   averaged over the step) before the corrections;
+/// - `coning`: the rotation of the step is the mean rate times dt plus the classical coning
+///   term `(1/12)·Δθ_prev × Δθ` (the second-order term of the rotation vector's differential
+///   equation for a rate that changes linearly between two steps; P. G. Savage, "Strapdown
+///   inertial navigation integration algorithm design part 1: attitude algorithms", J. Guidance,
+///   Control, and Dynamics 21(1), 1998), which the constant-rate step leaves out whenever the
+///   rotation axis moves.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct StepModel {
+    /// Fraction of a step by which accelerometer and magnetometer readings lag its end, 0…1.
+    pub lag: f64,
+    /// Whether to add the coning term to the gyro step.
+    pub coning: bool,
 }
 
 impl std::fmt::Debug for Vqf {
@@ -146,6 +177,17 @@ impl Vqf {
     /// negative disables the magnetometer, 0 follows it at once). Non-finite values take the
     /// defaults.
     pub fn new(tau_acc_s: f64, tau_mag_s: f64) -> Self {
+        Vqf::with_step_model(tau_acc_s, tau_mag_s, StepModel::default())
+    }
+
+    /// [`Vqf::new`] with a [`StepModel`] for low rates; `lag` is limited to 0…1 (NaN: 0).
+    pub fn with_step_model(tau_acc_s: f64, tau_mag_s: f64, step_model: StepModel) -> Self {
+        let lag = if step_model.lag.is_finite() {
+            step_model.lag.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let step_model = StepModel { lag, ..step_model };
         let params = Params {
             tau_acc: if tau_acc_s.is_finite() {
                 tau_acc_s.max(MIN_TAU_ACC_S)
@@ -165,7 +207,37 @@ impl Vqf {
             coeff_dt_s: NOMINAL_DT_S,
             mean_dt_s: None,
             initialised: false,
+            step_model,
+            previous_step_rad: None,
         }
+    }
+
+    /// The step model in use.
+    pub fn step_model(&self) -> StepModel {
+        self.step_model
+    }
+
+    /// The gyro reading to integrate over `dt_s` (rad/s) and the rotation the accelerometer and
+    /// magnetometer readings are turned forward by, per the [`StepModel`].
+    fn step_rate(
+        &mut self,
+        gyro_rad_s: Vector3<f64>,
+        dt_s: f64,
+    ) -> (Vector3<f64>, UnitQuaternion<f64>) {
+        let b = self.filter.state().bias;
+        let bias = Vector3::new(b[0], b[1], b[2]);
+        let step = (gyro_rad_s - bias) * dt_s;
+        let mut rate = gyro_rad_s;
+        if self.step_model.coning
+            && let Some(previous) = self.previous_step_rad
+        {
+            rate += previous.cross(&step) / (12.0 * dt_s);
+        }
+        self.previous_step_rad = Some(step);
+        // The reading's frame is the sensor's at (1 − lag) of the step; the step's end frame is
+        // reached from there by the rest of the rotation: v_end = δ⁻¹ · v.
+        let forward = UnitQuaternion::from_scaled_axis(step * self.step_model.lag).inverse();
+        (rate, forward)
     }
 
     /// τ_acc in use, s.
@@ -436,12 +508,13 @@ impl OrientationFilter for Vqf {
             return self.orientation();
         };
         self.record_dt(dt);
-        if self.try_step(|f| f.filter.update_gyr_with_ts(gyro.into(), dt))
+        let (rate, forward) = self.step_rate(gyro, dt);
+        if self.try_step(|f| f.filter.update_gyr_with_ts(rate.into(), dt))
             && let Some(a) = accel
-            && self.try_step(|f| f.update_acc(a))
+            && self.try_step(|f| f.update_acc(forward * a))
             && let Some(m) = mag
         {
-            self.try_step(|f| f.filter.update_mag(m.into()));
+            self.try_step(|f| f.filter.update_mag((forward * m).into()));
         }
         self.orientation()
     }
@@ -454,10 +527,15 @@ impl OrientationFilter for Vqf {
     }
 
     fn reset(&mut self) {
-        *self = Vqf::new(self.params.tau_acc, self.params.tau_mag);
+        *self = Vqf::with_step_model(self.params.tau_acc, self.params.tau_mag, self.step_model);
     }
 
     fn is_initialised(&self) -> bool {
         self.initialised
+    }
+
+    fn heading_offset_rad(&self) -> Option<f64> {
+        // quat_9d = Rz(δ) ⊗ quat_6d in ENU, and the same rotation in NWU (both about z).
+        self.initialised.then(|| self.filter.state().delta)
     }
 }

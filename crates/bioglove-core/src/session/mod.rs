@@ -70,13 +70,18 @@ use crate::rawlog::{
 use crate::rigidity::RigidityMeter;
 use crate::sample::{ImuId, ImuSample};
 use crate::wrist::{
-    AnatomicalEstimator, AnatomicalOutput, AngleMethod, HeadingSource, Mounting, NeutralReference,
-    Segments, ThesisOutput, WristAngles, WristError, thesis_angles,
+    AnatomicalEstimator, AnatomicalOutput, AngleMethod, HeadingSource, Mounting,
+    MountingCalibration, NeutralReference, RelativeHeadingGuard, Segments, ThesisOutput,
+    WristAngles, WristError, thesis_angles,
 };
 
+mod quality;
 mod record;
 mod setup;
 mod view;
+
+use quality::QualityCounts;
+pub use quality::QualityMarks;
 
 pub use record::{EvaluationRecord, FinishedEvaluation, Methodology};
 pub use setup::{EvaluationSetup, Movement, Targets};
@@ -164,6 +169,11 @@ pub struct EvaluationSession {
     log: Vec<u8>,
     log_writer: RawLogWriter,
     stats: SessionStats,
+    quality: QualityCounts,
+    heading_guard: RelativeHeadingGuard,
+    last_pair_t_s: Option<f64>,
+    /// Per IMU, the receive time at which the current run of rejected fields began.
+    rejection_run_start_t_s: [Option<f64>; 2],
 }
 
 impl fmt::Debug for EvaluationSession {
@@ -190,9 +200,14 @@ impl EvaluationSession {
             .map_err(SessionError::InvalidPatientId)?;
         setup.targets.validate()?;
         let gains_ok = match setup.filter {
-            FilterConfig::Madgwick { beta } => [beta, 0.0],
-            FilterConfig::Mahony { kp, ki } => [kp, ki],
-            FilterConfig::Vqf { tau_acc, tau_mag } => [tau_acc, tau_mag],
+            FilterConfig::Madgwick { beta } => [beta, 0.0, 0.0],
+            FilterConfig::Mahony { kp, ki } => [kp, ki, 0.0],
+            FilterConfig::Vqf {
+                tau_acc,
+                tau_mag,
+                lag,
+                ..
+            } => [tau_acc, tau_mag, lag],
         }
         .iter()
         .all(|g| g.is_finite() && *g >= 0.0);
@@ -266,6 +281,10 @@ impl EvaluationSession {
             log,
             log_writer,
             stats: SessionStats::default(),
+            quality: QualityCounts::default(),
+            heading_guard: RelativeHeadingGuard::new(),
+            last_pair_t_s: None,
+            rejection_run_start_t_s: [None; 2],
             setup,
         })
     }
@@ -314,8 +333,16 @@ impl EvaluationSession {
         // The other IMU's field tells a local disturbance (they disagree) from a changed room.
         let peer = self.trackers[1 - index].mag_observation();
         let orientation = self.trackers[index].push_with_peer(&sample, peer);
-        if self.trackers[index].mag_rejections() > rejections_before {
+        let rejected = self.trackers[index].mag_rejections() > rejections_before;
+        self.quality.mag_readings += 1;
+        if rejected {
             self.last_mag_rejection_t_s[index] = Some(sample.t_s);
+            self.quality.mag_rejected += 1;
+            let start = *self.rejection_run_start_t_s[index].get_or_insert(sample.t_s);
+            self.quality.longest_rejection_s =
+                self.quality.longest_rejection_s.max(sample.t_s - start);
+        } else {
+            self.rejection_run_start_t_s[index] = None;
         }
         let tb = tait_bryan_zyx(&orientation);
         let angles = RollPitchYaw {
@@ -359,8 +386,51 @@ impl EvaluationSession {
         }
     }
 
+    /// Both segment orientations: through the mounting calibration when there is one.
+    fn segments(&self, hand: &UnitQuaternion<f64>, arm: &UnitQuaternion<f64>) -> Segments {
+        match &self.setup.mounting_calibration {
+            Some(c) => c.segments(hand, arm),
+            None => self.mounting.segments(hand, arm),
+        }
+    }
+
+    /// A sensor-axes vector of an IMU in its segment's axes.
+    fn vector_to_segment(&self, imu: ImuId, v: &Vector3<f64>) -> Vector3<f64> {
+        match &self.setup.mounting_calibration {
+            Some(c) => c.vector_to_segment(imu, v),
+            None => self.mounting.vector_to_segment(imu, v),
+        }
+    }
+
     fn process_pair(&mut self, hand: &ImuState, arm: &ImuState) {
-        let segments = self.mounting.segments(&hand.orientation, &arm.orientation);
+        let segments = self.segments(&hand.orientation, &arm.orientation);
+        let dt = self
+            .last_pair_t_s
+            .map_or(self.setup.profile.fallback_dt_s, |t| arm.sample.t_s - t);
+        self.last_pair_t_s = Some(arm.sample.t_s);
+        // The relative heading kept by the wrist's constraint where the field is not trusted
+        // (filters with a separate heading offset only).
+        let [hand_tracker, arm_tracker] = &self.trackers;
+        let segments = match (
+            hand_tracker.heading_offset_rad(),
+            arm_tracker.heading_offset_rad(),
+        ) {
+            (Some(h), Some(a)) => {
+                let agree = match (
+                    hand_tracker.mag_observation(),
+                    arm_tracker.mag_observation(),
+                ) {
+                    (Some(x), Some(y)) => x.agrees_with(&y),
+                    _ => false,
+                };
+                let out = self.heading_guard.update(&segments, (h, a), agree, dt);
+                if out.held {
+                    self.quality.guard_held_pairs += 1;
+                }
+                out.segments
+            }
+            _ => segments,
+        };
         let Ok(anatomical) = self.anatomical.estimate(&segments) else {
             // A non-finite orientation cannot come out of the filters; skip the pair if it does.
             return;
@@ -373,6 +443,10 @@ impl EvaluationSession {
             arm.sample.accel_g.z,
         );
         self.stats.pairs += 1;
+        self.quality.pairs += 1;
+        if !anatomical.pronation_reliable() {
+            self.quality.heading_held_pairs += 1;
+        }
         self.last_segments = Some(segments);
         self.last_anatomical = Some(anatomical);
         self.last_thesis = Some(thesis);
@@ -389,12 +463,8 @@ impl EvaluationSession {
         }
 
         if self.modes[Pair::Rigidity.index()] == PairMode::Live {
-            let hand_rate = self
-                .mounting
-                .vector_to_segment(ImuId::Hand, &hand.sample.gyro_dps);
-            let arm_rate = self
-                .mounting
-                .vector_to_segment(ImuId::Arm, &arm.sample.gyro_dps);
+            let hand_rate = self.vector_to_segment(ImuId::Hand, &hand.sample.gyro_dps);
+            let arm_rate = self.vector_to_segment(ImuId::Arm, &arm.sample.gyro_dps);
             if let Some(percent) = self.rigidity.push(hand_rate.x, arm_rate.x) {
                 self.last_rigidity_percent = Some(percent);
                 self.maxima.rigidity_improvement_percent =
@@ -579,6 +649,23 @@ impl EvaluationSession {
         self.stats
     }
 
+    /// The quality marks of the evaluation so far.
+    pub fn quality(&self) -> QualityMarks {
+        let counts = QualityCounts {
+            frames: self.stats.hand_samples + self.stats.arm_samples,
+            frames_dropped: self.stats.dropped_frames,
+            ..self.quality
+        };
+        QualityMarks::from_counts(&counts, self.setup.mounting_calibration.is_some())
+    }
+
+    /// Uses a mounting calibration from now on (or the nominal mounts again with `None`). A
+    /// captured neutral belongs to the old mounts and is cleared.
+    pub fn set_mounting_calibration(&mut self, calibration: Option<MountingCalibration>) {
+        self.setup.mounting_calibration = calibration;
+        self.anatomical.clear_neutral();
+    }
+
     /// The raw log written so far.
     pub fn raw_log(&self) -> &[u8] {
         &self.log
@@ -618,6 +705,7 @@ impl EvaluationSession {
             record,
             raw_log: self.log.clone(),
             raw_log_file_name,
+            quality: self.quality(),
         }
     }
 }
@@ -627,8 +715,14 @@ fn filter_description(filter: &FilterConfig) -> String {
     match filter {
         FilterConfig::Madgwick { beta } => format!("madgwick:beta={beta}"),
         FilterConfig::Mahony { kp, ki } => format!("mahony:kp={kp}:ki={ki}"),
-        FilterConfig::Vqf { tau_acc, tau_mag } => {
-            format!("vqf:tau_acc={tau_acc}:tau_mag={tau_mag}")
+        FilterConfig::Vqf {
+            tau_acc,
+            tau_mag,
+            lag,
+            coning,
+        } => {
+            let coning = u8::from(*coning);
+            format!("vqf:tau_acc={tau_acc}:tau_mag={tau_mag}:lag={lag}:coning={coning}")
         }
     }
 }

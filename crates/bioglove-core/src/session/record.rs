@@ -78,6 +78,8 @@ pub struct FinishedEvaluation {
     pub raw_log: Vec<u8>,
     /// The thesis's file name for the raw log, `patientID ddmmyyyy hhmmss` (UTC).
     pub raw_log_file_name: String,
+    /// How far the angles can be trusted ([`QualityMarks`]).
+    pub quality: QualityMarks,
 }
 
 impl FinishedEvaluation {

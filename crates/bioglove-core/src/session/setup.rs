@@ -116,6 +116,10 @@ pub struct EvaluationSetup {
     pub targets: Targets,
     /// The glove's hardware facts.
     pub profile: DeviceProfile,
+    /// Each IMU's mount found by the mounting calibration ([`crate::wrist::mounting`]); `None`:
+    /// the nominal mounts of the placement.
+    #[serde(default)]
+    pub mounting_calibration: Option<MountingCalibration>,
 }
 
 impl EvaluationSetup {
@@ -129,6 +133,7 @@ impl EvaluationSetup {
             filter: FilterConfig::default(),
             targets: Targets::default(),
             profile: DeviceProfile::GLOVE,
+            mounting_calibration: None,
         }
     }
 }

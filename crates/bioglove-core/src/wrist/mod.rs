@@ -78,7 +78,9 @@
 //! ```
 
 pub mod anatomical;
+pub mod constraint;
 pub mod model;
+pub mod mounting;
 pub mod thesis;
 
 use core::f64::consts::PI;
@@ -94,6 +96,8 @@ use crate::sample::ImuId;
 pub use anatomical::{
     AnatomicalConfig, AnatomicalEstimator, AnatomicalOutput, HeadingSource, NeutralReference,
 };
+pub use constraint::{GuardOutput, RelativeHeadingGuard};
+pub use mounting::{CalibrationPhase, MountingCalibration, MountingCalibrator, MountingError};
 pub use thesis::{ThesisInputs, ThesisOutput, thesis_angles, thesis_angles_from_euler};
 
 /// The three signed wrist angles, in degrees, named by anatomy (see the module docs).

@@ -1,0 +1,157 @@
+//! Measurement quality marks: what a clinician needs to judge how far to trust the angles of an
+//! evaluation, computed by the session and carried in the finished evaluation.
+
+use serde::{Deserialize, Serialize};
+
+/// Quality marks of an evaluation (or of the part of it recorded so far). Field names are stable:
+/// they are what the server stores and the API returns.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct QualityMarks {
+    /// Share of the magnetometer readings of both IMUs that were rejected as disturbed, 0…1
+    /// (the heading came from the gyro, or for the wrist from the joint constraint, meanwhile).
+    pub field_rejected_share: f64,
+    /// Share of the measured wrist poses whose relative heading of the two IMUs came from the
+    /// wrist's kinematic constraint and the gyros instead of the magnetometers, 0…1.
+    pub relative_heading_held_share: f64,
+    /// Frames of one IMU lost between two of the other (the glove sends hand, arm, hand, …).
+    pub frames_dropped: u64,
+    /// Share of the frames expected that were lost, 0…1.
+    pub frames_dropped_share: f64,
+    /// Whether a mounting (sensor-to-segment) calibration was used.
+    pub mounting_calibrated: bool,
+    /// Share of the measured wrist poses whose pronation reference heading was held because the
+    /// forearm was near vertical, 0…1.
+    pub heading_held_share: f64,
+    /// Estimated uncertainty (one standard deviation) of the wrist angles, degrees; see
+    /// [`angle_uncertainty_deg`].
+    pub angle_uncertainty_deg: f64,
+}
+
+/// The counts the marks are computed from.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct QualityCounts {
+    /// Magnetometer readings seen, both IMUs.
+    pub mag_readings: u64,
+    /// Of which rejected.
+    pub mag_rejected: u64,
+    /// Frames received, both IMUs.
+    pub frames: u64,
+    /// Frames lost.
+    pub frames_dropped: u64,
+    /// Wrist poses computed.
+    pub pairs: u64,
+    /// Of which with a held pronation heading.
+    pub heading_held_pairs: u64,
+    /// Of which with the relative heading held ([`crate::wrist::RelativeHeadingGuard`]).
+    pub guard_held_pairs: u64,
+    /// Longest run of rejected magnetometer readings of one IMU, seconds.
+    pub longest_rejection_s: f64,
+}
+
+/// Uncertainty of the wrist angles on an ideal, calibrated glove at 22 Hz, degrees (1σ): the
+/// order of the default method's overall RMSE on `bioglove bench sim`'s ideal condition.
+pub const BASE_UNCERTAINTY_DEG: f64 = 1.0;
+/// Added (in quadrature) without a mounting calibration, degrees: a typical glove's IMUs sit a
+/// few degrees off their segments' axes, and the angles inherit that.
+pub const UNCALIBRATED_MOUNTING_DEG: f64 = 5.0;
+/// Gyro heading drift after the glove's at-rest bias calibration, degrees per second: what a
+/// rejected field costs the absolute heading (and so pronation) while it lasts.
+pub const GYRO_DRIFT_DEG_PER_S: f64 = 0.05;
+/// Added (in quadrature) for pronation measured against a held heading, degrees, scaled by the
+/// share of poses where that happened.
+pub const HELD_HEADING_DEG: f64 = 10.0;
+
+/// An a-priori estimate of the angle uncertainty from the counts: the independent sources
+/// (base accuracy, an uncalibrated mounting, gyro drift over the longest rejected-field run, a
+/// held pronation heading weighted by its share, and lost frames weighted by theirs) added in
+/// quadrature. It is a figure to compare evaluations by, not a measured error.
+pub(crate) fn angle_uncertainty_deg(counts: &QualityCounts, mounting_calibrated: bool) -> f64 {
+    let mounting = if mounting_calibrated {
+        0.0
+    } else {
+        UNCALIBRATED_MOUNTING_DEG
+    };
+    let drift = GYRO_DRIFT_DEG_PER_S * counts.longest_rejection_s;
+    let held = HELD_HEADING_DEG * share(counts.heading_held_pairs, counts.pairs);
+    // A lost frame is a missed pose, not a wrong one; many of them mean a poor link whose
+    // variable steps cost the filters accuracy.
+    let dropped = BASE_UNCERTAINTY_DEG * share(counts.frames_dropped, counts.frames) * 10.0;
+    [BASE_UNCERTAINTY_DEG, mounting, drift, held, dropped]
+        .iter()
+        .map(|x| x * x)
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// `part / whole`, 0 when there is no whole.
+pub(crate) fn share(part: u64, whole: u64) -> f64 {
+    if whole == 0 {
+        0.0
+    } else {
+        part as f64 / whole as f64
+    }
+}
+
+impl QualityMarks {
+    pub(crate) fn from_counts(counts: &QualityCounts, mounting_calibrated: bool) -> Self {
+        QualityMarks {
+            field_rejected_share: share(counts.mag_rejected, counts.mag_readings),
+            relative_heading_held_share: share(counts.guard_held_pairs, counts.pairs),
+            frames_dropped: counts.frames_dropped,
+            frames_dropped_share: share(
+                counts.frames_dropped,
+                counts.frames + counts.frames_dropped,
+            ),
+            mounting_calibrated,
+            heading_held_share: share(counts.heading_held_pairs, counts.pairs),
+            angle_uncertainty_deg: angle_uncertainty_deg(counts, mounting_calibrated),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn marks_from_counts_and_uncertainty_grows_with_each_source() {
+        let clean = QualityCounts {
+            mag_readings: 1000,
+            frames: 1000,
+            pairs: 500,
+            ..QualityCounts::default()
+        };
+        let calibrated = QualityMarks::from_counts(&clean, true);
+        assert_eq!(calibrated.field_rejected_share, 0.0);
+        assert!((calibrated.angle_uncertainty_deg - BASE_UNCERTAINTY_DEG).abs() < 1e-12);
+        let uncalibrated = QualityMarks::from_counts(&clean, false);
+        assert!(uncalibrated.angle_uncertainty_deg > 5.0);
+        let disturbed = QualityCounts {
+            mag_rejected: 250,
+            longest_rejection_s: 60.0,
+            heading_held_pairs: 100,
+            frames_dropped: 10,
+            ..clean
+        };
+        let m = QualityMarks::from_counts(&disturbed, true);
+        assert_eq!(m.field_rejected_share, 0.25);
+        assert_eq!(m.heading_held_share, 0.2);
+        assert_eq!(m.frames_dropped, 10);
+        assert!((m.frames_dropped_share - 10.0 / 1010.0).abs() < 1e-12);
+        assert!(m.angle_uncertainty_deg > calibrated.angle_uncertainty_deg + 2.0);
+        // Stable field names.
+        let json = serde_json::to_value(m).unwrap();
+        for key in [
+            "field_rejected_share",
+            "relative_heading_held_share",
+            "frames_dropped",
+            "frames_dropped_share",
+            "mounting_calibrated",
+            "heading_held_share",
+            "angle_uncertainty_deg",
+        ] {
+            assert!(json.get(key).is_some(), "{key} missing in {json}");
+        }
+        assert_eq!(serde_json::from_value::<QualityMarks>(json).unwrap(), m);
+    }
+}

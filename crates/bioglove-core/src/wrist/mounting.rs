@@ -1,0 +1,441 @@
+//! Mounting (sensor-to-segment) calibration: each IMU's rotation on its segment, from a short
+//! guided procedure instead of the nominal mount.
+//!
+//! # The procedure (under 20 s)
+//!
+//! 1. [`CalibrationPhase::Neutral`]: forearm thumb-up, wrist straight, still (about 2 s). It
+//!    checks that the glove is still and gives each sensor's "up" in that pose.
+//! 2. [`CalibrationPhase::FlexionExtension`]: a few flexion/extension movements with the
+//!    forearm still and no deviation (about 6 s). The wrist then works as a hinge about the
+//!    forearm's x axis, which is also the hand's x.
+//! 3. [`CalibrationPhase::Deviation`]: a few radial/ulnar movements with the wrist straight in
+//!    flexion (about 6 s): a hinge about the hand's z, which is the forearm's z at zero flexion.
+//!
+//! # The estimate
+//!
+//! For a hinge, the angular rates of the two sensors differ only by a rotation about the hinge
+//! axis, so their components perpendicular to it have the same size whatever the segments'
+//! orientations: `|g₁ × j₁| = |g₂ × j₂|`, with `jᵢ` the axis in sensor i's axes. Each motion
+//! phase gives both sensors' axis by least squares on that constraint (Gauss-Newton on the two
+//! unit vectors, started from the nominal mount), as in T. Seel, T. Schauer, J. Raisch, "Joint
+//! axis and position estimation from inertial measurement data by exploiting kinematic
+//! constraints", IEEE Multi-Conference on Systems and Control, 2012. It uses the gyros only: no
+//! orientation, so no magnetometer and no heading enter it. Each axis's sign, which the
+//! constraint cannot see, is the one nearer the nominal mount's. The flexion axis is kept as
+//! measured (x); the deviation axis is made perpendicular to it (z); y = z × x.
+
+use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion, Vector3, Vector4};
+use serde::{Deserialize, Serialize};
+
+use super::{Segments, nominal_mount};
+use crate::profile::Placement;
+use crate::sample::ImuId;
+
+/// A step of the procedure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CalibrationPhase {
+    /// Forearm thumb-up, wrist straight, still.
+    Neutral,
+    /// Flexion/extension movements, forearm still.
+    FlexionExtension,
+    /// Radial/ulnar deviation movements, wrist straight in flexion.
+    Deviation,
+}
+
+/// Each IMU's mount on its segment, `q_sensor = q_segment ⊗ q_mount`, as the calibration found it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MountingCalibration {
+    /// The hand IMU's mount.
+    pub hand: UnitQuaternion<f64>,
+    /// The forearm IMU's mount.
+    pub arm: UnitQuaternion<f64>,
+}
+
+impl MountingCalibration {
+    /// The mount of one IMU.
+    pub fn mount(&self, imu: ImuId) -> UnitQuaternion<f64> {
+        match imu {
+            ImuId::Hand => self.hand,
+            ImuId::Arm => self.arm,
+        }
+    }
+
+    /// Both segment orientations from both sensor orientations:
+    /// `q_segment = q_sensor ⊗ q_mount⁻¹`.
+    pub fn segments(
+        &self,
+        hand_sensor: &UnitQuaternion<f64>,
+        arm_sensor: &UnitQuaternion<f64>,
+    ) -> Segments {
+        Segments {
+            hand: hand_sensor * self.hand.inverse(),
+            arm: arm_sensor * self.arm.inverse(),
+        }
+    }
+
+    /// A vector measured in an IMU's sensor axes (an angular rate), in its segment's axes.
+    pub fn vector_to_segment(&self, imu: ImuId, sensor_vector: &Vector3<f64>) -> Vector3<f64> {
+        self.mount(imu) * sensor_vector
+    }
+
+    /// How far each mount (hand, arm) is from the nominal one of `placement`, degrees.
+    pub fn deviation_from_nominal_deg(&self, placement: Placement) -> [f64; 2] {
+        ImuId::BOTH.map(|imu| {
+            self.mount(imu)
+                .angle_to(&nominal_mount(imu, placement))
+                .to_degrees()
+        })
+    }
+}
+
+/// Why the calibration could not be computed.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum MountingError {
+    /// A phase has too few samples.
+    #[error("the {0:?} step has too few samples (at least {MIN_SAMPLES})")]
+    TooFewSamples(CalibrationPhase),
+    /// The glove moved during the neutral pose.
+    #[error("the glove moved during the neutral pose")]
+    NotStill,
+    /// A motion step had too little wrist motion to find its axis.
+    #[error("too little wrist motion in the {0:?} step")]
+    TooLittleMotion(CalibrationPhase),
+    /// The motion did not fit a hinge (another joint moved, or the wrong movement was made).
+    #[error("the {0:?} step does not look like that movement (fit residual {1:.0} %)")]
+    PoorFit(CalibrationPhase, f64),
+    /// The result is implausibly far from the nominal mount.
+    #[error(
+        "the {0:?} IMU's mount came out {1:.0}° from nominal (at most {MAX_FROM_NOMINAL_DEG}°)"
+    )]
+    FarFromNominal(ImuId, f64),
+}
+
+/// Fewest samples (pairs of both IMUs) per phase.
+pub const MIN_SAMPLES: usize = 20;
+/// Largest mean gyro norm of a still neutral pose, °/s.
+pub const MAX_NEUTRAL_RATE_DPS: f64 = 10.0;
+/// Least RMS rate about the hinge in a motion step, °/s.
+pub const MIN_MOTION_RATE_DPS: f64 = 20.0;
+/// Largest RMS residual of the hinge fit, as a fraction of the RMS rate about the hinge.
+pub const MAX_RESIDUAL: f64 = 0.25;
+/// Largest accepted distance of a mount from the nominal one, degrees.
+pub const MAX_FROM_NOMINAL_DEG: f64 = 45.0;
+
+/// Collects the procedure's samples and computes the calibration.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct MountingCalibrator {
+    placement: Option<Placement>,
+    /// Per phase: (hand gyro, arm gyro), rad/s, sensor axes.
+    rates: [Vec<(Vector3<f64>, Vector3<f64>)>; 3],
+}
+
+fn phase_index(phase: CalibrationPhase) -> usize {
+    match phase {
+        CalibrationPhase::Neutral => 0,
+        CalibrationPhase::FlexionExtension => 1,
+        CalibrationPhase::Deviation => 2,
+    }
+}
+
+impl MountingCalibrator {
+    /// A calibrator for a glove with the hand IMU at `placement`.
+    pub fn new(placement: Placement) -> Self {
+        MountingCalibrator {
+            placement: Some(placement),
+            rates: Default::default(),
+        }
+    }
+
+    /// One loop of the procedure: both IMUs' gyro readings (sensor axes, °/s) in `phase`.
+    /// Non-finite readings are skipped.
+    pub fn push(
+        &mut self,
+        phase: CalibrationPhase,
+        hand_gyro_dps: Vector3<f64>,
+        arm_gyro_dps: Vector3<f64>,
+    ) {
+        let finite = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
+        if finite(&hand_gyro_dps) && finite(&arm_gyro_dps) {
+            self.rates[phase_index(phase)].push((
+                hand_gyro_dps.map(f64::to_radians),
+                arm_gyro_dps.map(f64::to_radians),
+            ));
+        }
+    }
+
+    /// Samples collected in a phase.
+    pub fn samples(&self, phase: CalibrationPhase) -> usize {
+        self.rates[phase_index(phase)].len()
+    }
+
+    /// Forgets every sample.
+    pub fn clear(&mut self) {
+        self.rates = Default::default();
+    }
+
+    /// The calibration from the samples so far.
+    pub fn estimate(&self) -> Result<MountingCalibration, MountingError> {
+        let placement = self.placement.unwrap_or(Placement::Top);
+        for phase in [
+            CalibrationPhase::Neutral,
+            CalibrationPhase::FlexionExtension,
+            CalibrationPhase::Deviation,
+        ] {
+            if self.samples(phase) < MIN_SAMPLES {
+                return Err(MountingError::TooFewSamples(phase));
+            }
+        }
+        let neutral = &self.rates[0];
+        let mean_rate = neutral
+            .iter()
+            .map(|(h, a)| h.norm().max(a.norm()))
+            .sum::<f64>()
+            / neutral.len() as f64;
+        if mean_rate.to_degrees() > MAX_NEUTRAL_RATE_DPS {
+            return Err(MountingError::NotStill);
+        }
+        // The nominal segment axes in each sensor's axes: q_mount⁻¹ · axis.
+        let nominal =
+            |imu: ImuId, axis: Vector3<f64>| nominal_mount(imu, placement).inverse() * axis;
+        let [x_hand, x_arm] = hinge_axes(
+            &self.rates[1],
+            [
+                nominal(ImuId::Hand, Vector3::x()),
+                nominal(ImuId::Arm, Vector3::x()),
+            ],
+            CalibrationPhase::FlexionExtension,
+        )?;
+        let [z_hand, z_arm] = hinge_axes(
+            &self.rates[2],
+            [
+                nominal(ImuId::Hand, Vector3::z()),
+                nominal(ImuId::Arm, Vector3::z()),
+            ],
+            CalibrationPhase::Deviation,
+        )?;
+        let hand = mount_from_axes(x_hand, z_hand);
+        let arm = mount_from_axes(x_arm, z_arm);
+        let calibration = MountingCalibration { hand, arm };
+        for (imu, deg) in ImuId::BOTH
+            .into_iter()
+            .zip(calibration.deviation_from_nominal_deg(placement))
+        {
+            if deg > MAX_FROM_NOMINAL_DEG {
+                return Err(MountingError::FarFromNominal(imu, deg));
+            }
+        }
+        Ok(calibration)
+    }
+}
+
+/// The mount whose segment x and z axes are `x` and (made perpendicular) `z`, in sensor axes.
+fn mount_from_axes(x: Vector3<f64>, z: Vector3<f64>) -> UnitQuaternion<f64> {
+    let x = x.normalize();
+    let z = (z - x * z.dot(&x)).normalize();
+    let y = z.cross(&x);
+    // Columns: the segment's axes in sensor coordinates, i.e. the rotation segment → sensor,
+    // which is q_mount⁻¹.
+    let m = Matrix3::from_columns(&[x, y, z]);
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m)).inverse()
+}
+
+/// Two unit vectors perpendicular to `j` and to each other.
+fn tangent_basis(j: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let helper = if j.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let t1 = j.cross(&helper).normalize();
+    let t2 = j.cross(&t1);
+    (t1, t2)
+}
+
+/// `|g × j|` and its gradient with respect to `j`.
+fn perpendicular_size(g: &Vector3<f64>, j: &Vector3<f64>) -> (f64, Vector3<f64>) {
+    let c = g.cross(j);
+    let n = c.norm();
+    if n < 1e-12 {
+        (0.0, Vector3::zeros())
+    } else {
+        (n, c.cross(g) / n)
+    }
+}
+
+/// The hinge axis in the hand's and the arm's sensor axes from their rates (Gauss-Newton on
+/// `|g_hand × j_hand| − |g_arm × j_arm|`), started from `initial`, signs nearest `initial`.
+fn hinge_axes(
+    rates: &[(Vector3<f64>, Vector3<f64>)],
+    initial: [Vector3<f64>; 2],
+    phase: CalibrationPhase,
+) -> Result<[Vector3<f64>; 2], MountingError> {
+    let [mut jh, mut ja] = initial.map(|v| v.normalize());
+    for _ in 0..50 {
+        let (h1, h2) = tangent_basis(&jh);
+        let (a1, a2) = tangent_basis(&ja);
+        let mut jtj = Matrix4::<f64>::zeros();
+        let mut jte = Vector4::<f64>::zeros();
+        for (gh, ga) in rates {
+            let (nh, dh) = perpendicular_size(gh, &jh);
+            let (na, da) = perpendicular_size(ga, &ja);
+            let e = nh - na;
+            let row = Vector4::new(dh.dot(&h1), dh.dot(&h2), -da.dot(&a1), -da.dot(&a2));
+            jtj += row * row.transpose();
+            jte += row * e;
+        }
+        // A little damping keeps the step finite when the motion leaves a direction unseen.
+        let damping = 1e-9 + 1e-6 * jtj.trace();
+        let Some(step) = (jtj + Matrix4::identity() * damping)
+            .try_inverse()
+            .map(|inv| -(inv * jte))
+        else {
+            break;
+        };
+        jh = (jh + h1 * step[0] + h2 * step[1]).normalize();
+        ja = (ja + a1 * step[2] + a2 * step[3]).normalize();
+        if step.norm() < 1e-10 {
+            break;
+        }
+    }
+    // Enough motion about the hinge, and a hinge-like fit.
+    let n = rates.len() as f64;
+    let (mut about, mut residual) = (0.0, 0.0);
+    for (gh, ga) in rates {
+        let (nh, _) = perpendicular_size(gh, &jh);
+        let (na, _) = perpendicular_size(ga, &ja);
+        // For a hinge the difference of the two rates along the axis is the hinge's own rate.
+        about += (gh.dot(&jh) - ga.dot(&ja)).powi(2);
+        residual += (nh - na).powi(2);
+    }
+    let about_rms = (about / n).sqrt();
+    let residual_rms = (residual / n).sqrt();
+    if about_rms.to_degrees() < MIN_MOTION_RATE_DPS {
+        return Err(MountingError::TooLittleMotion(phase));
+    }
+    let fit = residual_rms / about_rms;
+    if fit > MAX_RESIDUAL {
+        return Err(MountingError::PoorFit(phase, fit * 100.0));
+    }
+    let signed =
+        |j: Vector3<f64>, nominal: Vector3<f64>| if j.dot(&nominal) < 0.0 { -j } else { j };
+    Ok([signed(jh, initial[0]), signed(ja, initial[1])])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::profile::Limb;
+    use crate::wrist::WristAngles;
+    use crate::wrist::model::{self, ArmPosture};
+
+    /// The body-frame rate (rad/s) of a sensor whose orientation goes from `a` to `b` in `dt`.
+    fn rate(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>, dt: f64) -> Vector3<f64> {
+        (a.inverse() * b).scaled_axis() / dt
+    }
+
+    /// Samples of a movement `angles(t)` over `duration` at 22 Hz, sensors mounted with `mounts`
+    /// (hand, arm), forearm slowly turning so that the rates are not a pure hinge's.
+    fn record(
+        calibrator: &mut MountingCalibrator,
+        phase: CalibrationPhase,
+        mounts: [UnitQuaternion<f64>; 2],
+        duration: f64,
+        angles: impl Fn(f64) -> WristAngles,
+    ) {
+        let dt = 1.0 / 22.0;
+        let limb = Limb::Right;
+        let pose = |t: f64| {
+            let posture = ArmPosture::new(30.0 + 10.0 * (0.7 * t).sin(), 10.0 * (0.5 * t).sin());
+            let s = model::segments(limb, posture, angles(t));
+            [s.hand * mounts[0], s.arm * mounts[1]]
+        };
+        let steps = (duration / dt) as usize;
+        for k in 0..steps {
+            let (t0, t1) = (k as f64 * dt, (k + 1) as f64 * dt);
+            let (p0, p1) = (pose(t0), pose(t1));
+            calibrator.push(
+                phase,
+                rate(&p0[0], &p1[0], dt).map(f64::to_degrees),
+                rate(&p0[1], &p1[1], dt).map(f64::to_degrees),
+            );
+        }
+    }
+
+    fn procedure(calibrator: &mut MountingCalibrator, mounts: [UnitQuaternion<f64>; 2]) {
+        // The slow forearm motion of `record` stays below the stillness limit.
+        record(calibrator, CalibrationPhase::Neutral, mounts, 2.0, |_| {
+            WristAngles::default()
+        });
+        record(
+            calibrator,
+            CalibrationPhase::FlexionExtension,
+            mounts,
+            6.0,
+            |t| WristAngles::new(50.0 * (2.0 * t).sin(), 0.0, 0.0),
+        );
+        record(calibrator, CalibrationPhase::Deviation, mounts, 6.0, |t| {
+            WristAngles::new(0.0, 20.0 * (2.0 * t).sin(), 0.0)
+        });
+    }
+
+    #[test]
+    fn finds_misaligned_mounts_of_both_imus() {
+        let hand = UnitQuaternion::from_scaled_axis(Vector3::new(0.2, -0.1, 0.15));
+        let arm = UnitQuaternion::from_scaled_axis(Vector3::new(-0.15, 0.2, 0.1));
+        let mut c = MountingCalibrator::new(Placement::Top);
+        procedure(&mut c, [hand, arm]);
+        let cal = c.estimate().unwrap();
+        assert!(cal.hand.angle_to(&hand).to_degrees() < 1.0, "{cal:?}");
+        assert!(cal.arm.angle_to(&arm).to_degrees() < 1.0, "{cal:?}");
+        // The palm placement's nominal flip is found too.
+        let flipped = nominal_mount(ImuId::Hand, Placement::Palm) * hand;
+        let mut c = MountingCalibrator::new(Placement::Palm);
+        procedure(&mut c, [flipped, arm]);
+        let cal = c.estimate().unwrap();
+        assert!(cal.hand.angle_to(&flipped).to_degrees() < 1.0, "{cal:?}");
+    }
+
+    #[test]
+    fn refuses_missing_steps_motion_and_a_moving_neutral() {
+        let id = UnitQuaternion::identity();
+        let mut c = MountingCalibrator::new(Placement::Top);
+        assert_eq!(
+            c.estimate(),
+            Err(MountingError::TooFewSamples(CalibrationPhase::Neutral))
+        );
+        record(&mut c, CalibrationPhase::Neutral, [id, id], 2.0, |_| {
+            WristAngles::default()
+        });
+        record(
+            &mut c,
+            CalibrationPhase::FlexionExtension,
+            [id, id],
+            6.0,
+            |t| WristAngles::new(50.0 * (2.0 * t).sin(), 0.0, 0.0),
+        );
+        // The deviation step held still.
+        record(&mut c, CalibrationPhase::Deviation, [id, id], 6.0, |_| {
+            WristAngles::default()
+        });
+        assert_eq!(
+            c.estimate(),
+            Err(MountingError::TooLittleMotion(CalibrationPhase::Deviation))
+        );
+        let mut c = MountingCalibrator::new(Placement::Top);
+        record(&mut c, CalibrationPhase::Neutral, [id, id], 2.0, |t| {
+            WristAngles::new(40.0 * (3.0 * t).sin(), 0.0, 0.0)
+        });
+        record(
+            &mut c,
+            CalibrationPhase::FlexionExtension,
+            [id, id],
+            6.0,
+            |t| WristAngles::new(50.0 * (2.0 * t).sin(), 0.0, 0.0),
+        );
+        record(&mut c, CalibrationPhase::Deviation, [id, id], 6.0, |t| {
+            WristAngles::new(0.0, 20.0 * (2.0 * t).sin(), 0.0)
+        });
+        assert_eq!(c.estimate(), Err(MountingError::NotStill));
+    }
+}
