@@ -13,18 +13,18 @@
 //!
 //! # The estimate
 //!
-//! For a hinge, the angular rates of the two sensors differ only by a rotation about the hinge
-//! axis, so their components perpendicular to it have the same size whatever the segments'
-//! orientations: `|g₁ × j₁| = |g₂ × j₂|`, with `jᵢ` the axis in sensor i's axes. Each motion
-//! phase gives both sensors' axis by least squares on that constraint (Gauss-Newton on the two
-//! unit vectors, started from the nominal mount), as in T. Seel, T. Schauer, J. Raisch, "Joint
-//! axis and position estimation from inertial measurement data by exploiting kinematic
-//! constraints", IEEE Multi-Conference on Systems and Control, 2012. It uses the gyros only: no
-//! orientation, so no magnetometer and no heading enter it. Each axis's sign, which the
-//! constraint cannot see, is the one nearer the nominal mount's. The flexion axis is kept as
+//! For a hinge, the hand's angular rate relative to the forearm points along the hinge axis. The
+//! relative rate is the difference of the two gyros once one is turned into the other's axes by
+//! the sensors' relative orientation (from the filters): `R·g_hand − g_arm` in the forearm
+//! sensor's axes, `g_hand − R⁻¹·g_arm` in the hand sensor's. Each motion step gives both
+//! sensors' axis as the principal direction of those rates (the forearm is held still, so its
+//! own gyro alone would not show the axis, as a gyro-only hinge fit such as T. Seel, T. Schauer,
+//! J. Raisch, "Joint axis and position estimation from inertial measurement data by exploiting
+//! kinematic constraints", IEEE MSC 2012, needs). Each axis's sign is the one nearer the nominal
+//! mount's. The flexion axis is kept as
 //! measured (x); the deviation axis is made perpendicular to it (z); y = z × x.
 
-use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion, Vector3, Vector4};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{Segments, nominal_mount};
@@ -95,8 +95,8 @@ pub enum MountingError {
     /// A phase has too few samples.
     #[error("the {0:?} step has too few samples (at least {MIN_SAMPLES})")]
     TooFewSamples(CalibrationPhase),
-    /// The glove moved during the neutral pose.
-    #[error("the glove moved during the neutral pose")]
+    /// The wrist moved during the neutral pose.
+    #[error("the wrist moved during the neutral pose")]
     NotStill,
     /// A motion step had too little wrist motion to find its axis.
     #[error("too little wrist motion in the {0:?} step")]
@@ -113,7 +113,7 @@ pub enum MountingError {
 
 /// Fewest samples (pairs of both IMUs) per phase.
 pub const MIN_SAMPLES: usize = 20;
-/// Largest mean gyro norm of a still neutral pose, °/s.
+/// Largest mean relative rate of hand and forearm in a still neutral pose, °/s.
 pub const MAX_NEUTRAL_RATE_DPS: f64 = 10.0;
 /// Least RMS rate about the hinge in a motion step, °/s.
 pub const MIN_MOTION_RATE_DPS: f64 = 20.0;
@@ -126,8 +126,8 @@ pub const MAX_FROM_NOMINAL_DEG: f64 = 45.0;
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct MountingCalibrator {
     placement: Option<Placement>,
-    /// Per phase: (hand gyro, arm gyro), rad/s, sensor axes.
-    rates: [Vec<(Vector3<f64>, Vector3<f64>)>; 3],
+    /// Per phase: the relative rate in the hand's and the arm's sensor axes, rad/s.
+    rates: [Vec<RatePair>; 3],
 }
 
 fn phase_index(phase: CalibrationPhase) -> usize {
@@ -147,20 +147,31 @@ impl MountingCalibrator {
         }
     }
 
-    /// One loop of the procedure: both IMUs' gyro readings (sensor axes, °/s) in `phase`.
-    /// Non-finite readings are skipped.
+    /// One loop of the procedure: both IMUs' gyro readings (sensor axes, °/s) and their
+    /// orientations (sensor → earth, from the filters) in `phase`. Non-finite readings are
+    /// skipped.
     pub fn push(
         &mut self,
         phase: CalibrationPhase,
         hand_gyro_dps: Vector3<f64>,
         arm_gyro_dps: Vector3<f64>,
+        hand_sensor: &UnitQuaternion<f64>,
+        arm_sensor: &UnitQuaternion<f64>,
     ) {
         let finite = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
-        if finite(&hand_gyro_dps) && finite(&arm_gyro_dps) {
-            self.rates[phase_index(phase)].push((
+        let relative = arm_sensor.inverse() * hand_sensor;
+        if finite(&hand_gyro_dps)
+            && finite(&arm_gyro_dps)
+            && relative.coords.iter().all(|c| c.is_finite())
+        {
+            let (h, a) = (
                 hand_gyro_dps.map(f64::to_radians),
                 arm_gyro_dps.map(f64::to_radians),
-            ));
+            );
+            // The hand's rate relative to the forearm, in each sensor's axes.
+            let in_arm = relative * h - a;
+            let in_hand = h - relative.inverse() * a;
+            self.rates[phase_index(phase)].push((in_hand, in_arm));
         }
     }
 
@@ -240,86 +251,56 @@ fn mount_from_axes(x: Vector3<f64>, z: Vector3<f64>) -> UnitQuaternion<f64> {
     UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m)).inverse()
 }
 
-/// Two unit vectors perpendicular to `j` and to each other.
-fn tangent_basis(j: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    let helper = if j.x.abs() < 0.9 {
-        Vector3::x()
-    } else {
-        Vector3::y()
-    };
-    let t1 = j.cross(&helper).normalize();
-    let t2 = j.cross(&t1);
-    (t1, t2)
-}
+/// The hand's rate relative to the forearm in the hand sensor's and the forearm sensor's axes.
+type RatePair = (Vector3<f64>, Vector3<f64>);
 
-/// `|g × j|` and its gradient with respect to `j`.
-fn perpendicular_size(g: &Vector3<f64>, j: &Vector3<f64>) -> (f64, Vector3<f64>) {
-    let c = g.cross(j);
-    let n = c.norm();
-    if n < 1e-12 {
-        (0.0, Vector3::zeros())
-    } else {
-        (n, c.cross(g) / n)
-    }
-}
-
-/// The hinge axis in the hand's and the arm's sensor axes from their rates (Gauss-Newton on
-/// `|g_hand × j_hand| − |g_arm × j_arm|`), started from `initial`, signs nearest `initial`.
+/// The hinge axis in the hand's and the arm's sensor axes: the principal direction of the
+/// relative rate in each, signs nearest `initial`.
 fn hinge_axes(
-    rates: &[(Vector3<f64>, Vector3<f64>)],
+    rates: &[RatePair],
     initial: [Vector3<f64>; 2],
     phase: CalibrationPhase,
 ) -> Result<[Vector3<f64>; 2], MountingError> {
-    let [mut jh, mut ja] = initial.map(|v| v.normalize());
-    for _ in 0..50 {
-        let (h1, h2) = tangent_basis(&jh);
-        let (a1, a2) = tangent_basis(&ja);
-        let mut jtj = Matrix4::<f64>::zeros();
-        let mut jte = Vector4::<f64>::zeros();
-        for (gh, ga) in rates {
-            let (nh, dh) = perpendicular_size(gh, &jh);
-            let (na, da) = perpendicular_size(ga, &ja);
-            let e = nh - na;
-            let row = Vector4::new(dh.dot(&h1), dh.dot(&h2), -da.dot(&a1), -da.dot(&a2));
-            jtj += row * row.transpose();
-            jte += row * e;
-        }
-        // A little damping keeps the step finite when the motion leaves a direction unseen.
-        let damping = 1e-9 + 1e-6 * jtj.trace();
-        let Some(step) = (jtj + Matrix4::identity() * damping)
-            .try_inverse()
-            .map(|inv| -(inv * jte))
-        else {
-            break;
-        };
-        jh = (jh + h1 * step[0] + h2 * step[1]).normalize();
-        ja = (ja + a1 * step[2] + a2 * step[3]).normalize();
-        if step.norm() < 1e-10 {
-            break;
-        }
-    }
-    // Enough motion about the hinge, and a hinge-like fit.
     let n = rates.len() as f64;
-    let (mut about, mut residual) = (0.0, 0.0);
-    for (gh, ga) in rates {
-        let (nh, _) = perpendicular_size(gh, &jh);
-        let (na, _) = perpendicular_size(ga, &ja);
-        // For a hinge the difference of the two rates along the axis is the hinge's own rate.
-        about += (gh.dot(&jh) - ga.dot(&ja)).powi(2);
-        residual += (nh - na).powi(2);
-    }
-    let about_rms = (about / n).sqrt();
-    let residual_rms = (residual / n).sqrt();
-    if about_rms.to_degrees() < MIN_MOTION_RATE_DPS {
+    let axis =
+        |pick: fn(&RatePair) -> Vector3<f64>, nominal: Vector3<f64>| {
+            let scatter: Matrix3<f64> = rates
+                .iter()
+                .map(|r| {
+                    let v = pick(r);
+                    v * v.transpose()
+                })
+                .sum();
+            let eigen = scatter.symmetric_eigen();
+            let (i, _) = eigen.eigenvalues.iter().enumerate().fold(
+                (0, f64::NEG_INFINITY),
+                |best, (i, &v)| {
+                    if v > best.1 { (i, v) } else { best }
+                },
+            );
+            let j: Vector3<f64> = eigen.eigenvectors.column(i).into_owned();
+            let j = if j.dot(&nominal) < 0.0 { -j } else { j };
+            // RMS rate about the axis and across it.
+            let along = (rates.iter().map(|r| pick(r).dot(&j).powi(2)).sum::<f64>() / n).sqrt();
+            let across = (rates
+                .iter()
+                .map(|r| pick(r).cross(&j).norm_squared())
+                .sum::<f64>()
+                / n)
+                .sqrt();
+            (j, along, across)
+        };
+    let (jh, along_h, across_h) = axis(|r| r.0, initial[0]);
+    let (ja, along_a, across_a) = axis(|r| r.1, initial[1]);
+    let along = along_h.min(along_a);
+    if along.to_degrees() < MIN_MOTION_RATE_DPS {
         return Err(MountingError::TooLittleMotion(phase));
     }
-    let fit = residual_rms / about_rms;
+    let fit = across_h.max(across_a) / along;
     if fit > MAX_RESIDUAL {
         return Err(MountingError::PoorFit(phase, fit * 100.0));
     }
-    let signed =
-        |j: Vector3<f64>, nominal: Vector3<f64>| if j.dot(&nominal) < 0.0 { -j } else { j };
-    Ok([signed(jh, initial[0]), signed(ja, initial[1])])
+    Ok([jh, ja])
 }
 
 #[cfg(test)]
@@ -358,6 +339,8 @@ mod tests {
                 phase,
                 rate(&p0[0], &p1[0], dt).map(f64::to_degrees),
                 rate(&p0[1], &p1[1], dt).map(f64::to_degrees),
+                &p1[0],
+                &p1[1],
             );
         }
     }
