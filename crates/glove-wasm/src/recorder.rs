@@ -127,6 +127,7 @@ pub fn patient_id_errors(patient_id: &str) -> Vec<FieldError> {
         sensor_position: Placement::Top,
         methodology: Methodology::Active,
         notes: None,
+        dbs: None,
         algorithm: "x".into(),
         client_version: "x".into(),
     };
@@ -378,6 +379,7 @@ impl Recorder {
             sensor_position: self.start.sensor_position,
             methodology: r.methodology,
             notes: None,
+            dbs: None,
             algorithm: format!("{filter}/{method}"),
             client_version: CLIENT_VERSION.to_owned(),
         }
