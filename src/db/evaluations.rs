@@ -264,17 +264,7 @@ pub async fn list_after(
         );
     }
     let lim = w.next_placeholder(Bind::Int(limit));
-    let sql = format!(
-        "{} {} ORDER BY e.recorded_at DESC, e.id DESC LIMIT {lim}",
-        *SELECT_EVAL,
-        w.sql()
-    );
-    bind_all!(
-        sqlx::query_as::<_, Evaluation>(sqlx::AssertSqlSafe(sql)),
-        w.binds
-    )
-    .fetch_all(db.pool())
-    .await
+    newest_first(db, w, &lim).await
 }
 
 /// Most evaluations a patient page shows (the newest ones).
@@ -294,6 +284,11 @@ pub async fn of_patient(
     w.push("e.institution_id = ?", [Bind::Int(institution_id)]);
     w.push("e.patient_id = ?", [Bind::Text(patient_id.to_owned())]);
     let lim = w.next_placeholder(Bind::Int(MAX_PATIENT_EVALUATIONS));
+    newest_first(db, w, &lim).await
+}
+
+/// The rows `w` selects, newest first (the tables' order), at most the bound placeholder `lim`.
+async fn newest_first(db: &Db, w: Where, lim: &str) -> Result<Vec<Evaluation>, sqlx::Error> {
     let sql = format!(
         "{} {} ORDER BY e.recorded_at DESC, e.id DESC LIMIT {lim}",
         *SELECT_EVAL,

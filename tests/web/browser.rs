@@ -1,7 +1,7 @@
 //! Headless Chromium signs in, filters the table live, discards an evaluation; screenshots are
 //! kept under `$CARGO_TARGET_TMPDIR/screenshots/` as artifacts.
 
-use crate::chrome::{Browser, assert_accessible, screenshots};
+use crate::chrome::{Browser, assert_accessible, screenshots, sign_in};
 use crate::common::*;
 use bioglove::db::evaluations::{self, Scope};
 use fantoccini::Locator;
@@ -218,31 +218,4 @@ async fn chromium_signs_in_filters_and_discards() {
     browser.close().await;
     app.finish().await;
     eprintln!("screenshots in {}", shots.display());
-}
-
-/// Fills in the sign-in form as `username` and waits for the evaluation table.
-pub async fn sign_in(c: &fantoccini::Client, username: &str) {
-    c.find(Locator::Id("username"))
-        .await
-        .unwrap()
-        .send_keys(username)
-        .await
-        .unwrap();
-    c.find(Locator::Id("password"))
-        .await
-        .unwrap()
-        .send_keys(PW)
-        .await
-        .unwrap();
-    c.find(Locator::Css("button[type=submit].primary"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
-    c.wait()
-        .at_most(Duration::from_secs(10))
-        .for_element(Locator::Id("results"))
-        .await
-        .unwrap();
 }

@@ -1,7 +1,7 @@
 //! Headless Chromium through Debian's chromedriver (fantoccini, W3C WebDriver), shared by the
 //! browser tests; screenshots go to `$CARGO_TARGET_TMPDIR/screenshots/` as artifacts.
 
-use fantoccini::{Client, ClientBuilder};
+use fantoccini::{Client, ClientBuilder, Locator};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
@@ -131,4 +131,31 @@ pub async fn axe_violations(c: &Client) -> Vec<String> {
 pub async fn assert_accessible(c: &Client, page: &str) {
     let v = axe_violations(c).await;
     assert!(v.is_empty(), "axe-core on {page}:\n{}", v.join("\n"));
+}
+
+/// Fills in the sign-in form as `username` and waits for the evaluation table.
+pub async fn sign_in(c: &fantoccini::Client, username: &str) {
+    c.find(Locator::Id("username"))
+        .await
+        .unwrap()
+        .send_keys(username)
+        .await
+        .unwrap();
+    c.find(Locator::Id("password"))
+        .await
+        .unwrap()
+        .send_keys(crate::common::PW)
+        .await
+        .unwrap();
+    c.find(Locator::Css("button[type=submit].primary"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    c.wait()
+        .at_most(Duration::from_secs(10))
+        .for_element(Locator::Id("results"))
+        .await
+        .unwrap();
 }

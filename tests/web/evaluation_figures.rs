@@ -9,16 +9,15 @@
 //! p99, max), and the CPU use at the glove's 44 frames/s: the page's own main-thread time
 //! (decoding and drawing) and all of Chromium's processes (from /proc), per second of recording.
 
-use crate::chrome::{Browser, shot};
+use crate::chrome::{Browser, shot, sign_in};
 use crate::common::*;
 use crate::evaluation_page::{FAKE_BLE, click_button, js, open_page, scenario, start, wait_for};
 use base64::Engine as _;
 use bioglove_core::protocol::ble;
 use bioglove_sim::{SimConfig, simulate};
-use fantoccini::Locator;
 use serde_json::{Value, json};
 use std::io::Write as _;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// CPU seconds (user + system) of every process whose command line names `marker`.
 fn cpu_seconds_of(marker: &str) -> f64 {
@@ -99,29 +98,7 @@ async fn evaluation_figures() {
     let ids = json!({"service": ble::SERVICE_UUID, "tx": ble::TX_CHARACTERISTIC_UUID, "rx": ble::RX_CHARACTERISTIC_UUID}).to_string();
 
     c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
-    c.find(Locator::Id("username"))
-        .await
-        .unwrap()
-        .send_keys("a1")
-        .await
-        .unwrap();
-    c.find(Locator::Id("password"))
-        .await
-        .unwrap()
-        .send_keys(PW)
-        .await
-        .unwrap();
-    c.find(Locator::Css("button[type=submit].primary"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
-    c.wait()
-        .at_most(Duration::from_secs(10))
-        .for_element(Locator::Id("results"))
-        .await
-        .unwrap();
+    sign_in(&c, "a1").await;
     open_page(&c).await;
     start(&c, "FIG-001", "right").await;
     // No dropout: the whole replay at the glove's pace.

@@ -5,7 +5,7 @@
 //! Then the network is cut during an upload (kept in the outbox, sent once when it is back) and
 //! the tab is reloaded mid-evaluation (nothing recorded is lost). Screenshots are kept.
 
-use crate::chrome::{Browser, assert_accessible, shot};
+use crate::chrome::{Browser, assert_accessible, shot, sign_in};
 use crate::common::*;
 use base64::Engine as _;
 use bioglove_core::protocol::ble;
@@ -282,29 +282,7 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
         .collect();
 
     c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
-    c.find(Locator::Id("username"))
-        .await
-        .unwrap()
-        .send_keys("a1")
-        .await
-        .unwrap();
-    c.find(Locator::Id("password"))
-        .await
-        .unwrap()
-        .send_keys(PW)
-        .await
-        .unwrap();
-    c.find(Locator::Css("button[type=submit].primary"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
-    c.wait()
-        .at_most(Duration::from_secs(10))
-        .for_element(Locator::Id("results"))
-        .await
-        .unwrap();
+    sign_in(&c, "a1").await;
 
     // --- 1. Bluetooth with a dropout; finish dialog against the truth; Save & finish. --------
     open_page(&c).await;

@@ -2,8 +2,7 @@
 //! notes) and a patient's history, over HTTP on both engines; and in headless Chromium, printed
 //! to PDF on A4 and US Letter (screenshots and PDFs kept as artifacts).
 
-use crate::browser::sign_in;
-use crate::chrome::{Browser, screenshots};
+use crate::chrome::{Browser, screenshots, sign_in};
 use crate::common::*;
 use crate::on_both_engines;
 use bioglove_core::session::Targets;

@@ -108,23 +108,36 @@ pub async fn research_export(
             Err(e) => Some((Err(e), None)),
         }
     });
+    Ok(timestamped_download(
+        Body::from_stream(body),
+        ("bioglove research", "research"),
+        "tar.gz",
+        "application/gzip",
+    ))
+}
+
+/// A download named `{stem} {UTC time}.{ext}` (`fallback` for clients that need plain ASCII),
+/// never kept by a shared cache: it holds patient data.
+fn timestamped_download(
+    body: Body,
+    (stem, fallback): (&str, &str),
+    ext: &str,
+    content_type: &'static str,
+) -> Response {
     let name = format!(
-        "bioglove research {}",
+        "{stem} {}",
         crate::web::views::iso_utc(crate::db::now_ms())
             .replace([':', '-'], "")
             .trim_end_matches('Z')
     );
-    let mut resp = Body::from_stream(body).into_response();
+    let mut resp = body.into_response();
     let h = resp.headers_mut();
-    h.insert(
-        header::CONTENT_TYPE,
-        HeaderValue::from_static("application/gzip"),
-    );
-    if let Ok(v) = HeaderValue::from_str(&content_disposition(&name, "tar.gz", "research")) {
+    h.insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));
+    if let Ok(v) = HeaderValue::from_str(&content_disposition(&name, ext, fallback)) {
         h.insert(header::CONTENT_DISPOSITION, v);
     }
     h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
-    Ok(resp)
+    resp
 }
 
 /// Where the stream is.
@@ -188,22 +201,10 @@ fn stream(state: AppState, scope: Scope, filter: EvaluationFilter) -> Response {
             }
         }
     });
-    let name = format!(
-        "evaluations {}",
-        crate::web::views::iso_utc(crate::db::now_ms())
-            .replace([':', '-'], "")
-            .trim_end_matches('Z')
-    );
-    let mut resp = Body::from_stream(body).into_response();
-    let h = resp.headers_mut();
-    h.insert(
-        header::CONTENT_TYPE,
-        HeaderValue::from_static("text/csv; charset=utf-8; header=present"),
-    );
-    if let Ok(v) = HeaderValue::from_str(&content_disposition(&name, "csv", "evaluations")) {
-        h.insert(header::CONTENT_DISPOSITION, v);
-    }
-    // Patient data: never kept by a shared cache.
-    h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
-    resp
+    timestamped_download(
+        Body::from_stream(body),
+        ("evaluations", "evaluations"),
+        "csv",
+        "text/csv; charset=utf-8; header=present",
+    )
 }
