@@ -9,8 +9,8 @@
 //! - a connection on which nothing is read or written for [`Edge::idle_timeout`] is closed
 //!   (a body trickled a byte at a time, a client that stops reading its answer, a keep-alive
 //!   connection left open);
-//! - a request's handling (body included) gets [`Edge::request_timeout`], then a 408
-//!   (`request_timeout` layer in `startup::router`).
+//! - a request's handling (body included) gets the request timeout, then a 408
+//!   ([`request_timeout`], a layer in `startup::router`; raw-log uploads are exempt).
 //!
 //! hyper answers some malformed requests itself (414 URI too long, 431 headers too large) before
 //! any request reaches the router: [`HeadersOnOwnAnswers`] adds the security headers to those.
@@ -174,13 +174,18 @@ impl Drop for Busy {
 }
 
 /// Answers 408 when handling a request (reading its body included) takes longer than the
-/// request timeout.
+/// request timeout. A raw-log upload is the exception: a 6-hour recording over a slow hospital
+/// link may take longer than any fixed bound, and cutting it would lose the upload every time;
+/// the idle timeout still closes one that stops sending.
 pub async fn request_timeout(
     axum::extract::State(limit): axum::extract::State<Duration>,
     req: axum::extract::Request,
     next: axum::middleware::Next,
 ) -> axum::response::Response {
     use axum::response::IntoResponse as _;
+    if is_raw_log_upload(&req) {
+        return next.run(req).await;
+    }
     match tokio::time::timeout(limit, next.run(req)).await {
         Ok(r) => r,
         Err(_) => (
@@ -189,6 +194,16 @@ pub async fn request_timeout(
         )
             .into_response(),
     }
+}
+
+/// `PUT /api/v1/evaluations/{uuid}/raw-log`.
+fn is_raw_log_upload(req: &axum::extract::Request) -> bool {
+    req.method() == axum::http::Method::PUT
+        && req
+            .uri()
+            .path()
+            .strip_prefix(bioglove_wire::API_PREFIX)
+            .is_some_and(|p| p.starts_with("/evaluations/") && p.ends_with("/raw-log"))
 }
 
 /// The connection's socket, recording when bytes last moved (for the idle timeout) and adding

@@ -385,20 +385,10 @@ on_both_engines!(
     concurrent_log_uploads_store_one
 );
 
-/// A refusal known after the first line still reaches a client that is slow to send the rest:
-/// the server reads the body on instead of closing the connection under it (which a client
-/// still sending sees as a reset, not as the answer).
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_refusal_reaches_a_client_still_sending() {
+/// Sends a raw-log `PUT` over a plain TCP connection in 64 KiB pieces `pause` apart, then reads
+/// the answer up to the end of its (small) JSON body; returns it as text.
+async fn slow_put(app: &TestApp, api: &Api, uuid: &str, body: &[u8], pause_ms: u64) -> String {
     use tokio::io::{AsyncReadExt as _, AsyncWriteExt as _};
-    let app = TestApp::spawn(Engine::Sqlite).await.unwrap();
-    let _f = Fixture::seed(&app.db).await;
-    let api = signed_in(&app.base, "a1").await;
-    let uuid = new_evaluation(&api, "P-SLOW").await;
-    let before = stored_logs(&app).await;
-
-    let mut body = b"this is not a raw log\n".to_vec();
-    body.resize(2_000_000, b'x');
     let addr = app.base.trim_start_matches("http://");
     let mut tcp = tokio::net::TcpStream::connect(addr).await.unwrap();
     let head = format!(
@@ -412,12 +402,11 @@ async fn a_refusal_reaches_a_client_still_sending() {
         tcp.write_all(chunk)
             .await
             .unwrap_or_else(|e| panic!("chunk {i} of the body: {e}"));
-        tokio::time::sleep(std::time::Duration::from_millis(5)).await;
+        tokio::time::sleep(std::time::Duration::from_millis(pause_ms)).await;
     }
     let mut answer = Vec::new();
     let mut buf = [0u8; 4096];
-    // Read up to the end of the (small) problem document.
-    while !String::from_utf8_lossy(&answer).contains("\"status\":415") {
+    while !String::from_utf8_lossy(&answer).ends_with('}') {
         let n = tcp
             .read(&mut buf)
             .await
@@ -429,9 +418,52 @@ async fn a_refusal_reaches_a_client_still_sending() {
         );
         answer.extend_from_slice(&buf[..n]);
     }
-    let answer = String::from_utf8_lossy(&answer);
+    String::from_utf8_lossy(&answer).into_owned()
+}
+
+/// A refusal known after the first line still reaches a client that is slow to send the rest:
+/// the server reads the body on instead of closing the connection under it (which a client
+/// still sending sees as a reset, not as the answer).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_refusal_reaches_a_client_still_sending() {
+    let app = TestApp::spawn(Engine::Sqlite).await.unwrap();
+    let _f = Fixture::seed(&app.db).await;
+    let api = signed_in(&app.base, "a1").await;
+    let uuid = new_evaluation(&api, "P-SLOW").await;
+    let before = stored_logs(&app).await;
+
+    let mut body = b"this is not a raw log\n".to_vec();
+    body.resize(2_000_000, b'x');
+    let answer = slow_put(&app, &api, &uuid, &body, 5).await;
     assert!(answer.starts_with("HTTP/1.1 415"), "{answer}");
     assert!(answer.contains("unsupported-media-type"), "{answer}");
     assert_eq!(stored_logs(&app).await, before, "nothing stored");
+    app.finish().await;
+}
+
+/// A raw-log upload slower than the request timeout is not cut off (a long recording over a slow
+/// link would otherwise never arrive); other requests keep the timeout (tests/web/edge.rs).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_slow_raw_log_upload_outlasts_the_request_timeout() {
+    let app = TestApp::spawn_with(Engine::Sqlite, |s| {
+        s.request_timeout = std::time::Duration::from_secs(1);
+    })
+    .await
+    .unwrap();
+    let _f = Fixture::seed(&app.db).await;
+    let api = signed_in(&app.base, "a1").await;
+    let uuid = new_evaluation(&api, "P-SLOWLINK").await;
+    let log = raw_log(8_000, 3);
+    let pieces = log.len().div_ceil(64 * 1024) as u64;
+    let pause_ms = 2_500 / pieces; // about 2.5 s in all
+    let answer = slow_put(&app, &api, &uuid, &log, pause_ms).await;
+    assert!(answer.starts_with("HTTP/1.1 201"), "{answer}");
+    assert_eq!(
+        api.get(&format!("/api/v1/evaluations/{uuid}/raw-log"))
+            .await
+            .bytes
+            .as_ref(),
+        &log[..]
+    );
     app.finish().await;
 }
