@@ -659,9 +659,9 @@ fn bench_sim_json_has_the_documented_shape_and_the_default_method_wins_with_a_ve
     ]);
     let report = json(&out);
     let rows = report["results"].as_array().unwrap();
-    // 2 scenarios × 4 conditions × 2 methods × 3 movements (both start thumb-up with a straight
+    // 2 scenarios × 8 conditions × 2 methods × 3 movements (both start thumb-up with a straight
     // wrist, so the neutral can be captured).
-    assert_eq!(rows.len(), 48);
+    assert_eq!(rows.len(), 96);
     for r in rows {
         for key in [
             "scenario",
@@ -695,9 +695,13 @@ fn bench_sim_json_has_the_documented_shape_and_the_default_method_wins_with_a_ve
     assert_eq!(
         names("condition"),
         [
+            "disturbance_at_start",
+            "disturbance_slow",
+            "disturbance_sudden",
             "ideal",
             "magnetic_disturbance",
             "misaligned",
+            "misaligned_calibrated",
             "misaligned_neutral"
         ]
     );
