@@ -395,7 +395,14 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
             .unwrap()
             .starts_with("bioglove-web/")
     );
-    assert_eq!(e["algorithm"], "madgwick/default");
+    // The page runs the core's default filter and angle method.
+    assert_eq!(
+        e["algorithm"],
+        format!(
+            "{}/default",
+            bioglove_core::fusion::FilterConfig::default().name()
+        )
+    );
     let shown_flexion: f64 = values["max_flexion"].as_str().unwrap().parse().unwrap();
     assert_eq!(e["max_flexion"].as_f64().unwrap(), shown_flexion);
     let (records, native) =
@@ -441,8 +448,9 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
     assert!(table.contains("E2E-001"), "the table shows it: {table}");
     shot(&c, "eval-4-in-table").await;
     // Its detail page charts the angles from the stored raw log.
+    // (The patient ID links to the patient's page; the date to this evaluation.)
     c.find(Locator::XPath(
-        "//*[@id='results']//a[normalize-space()='E2E-001']",
+        "//*[@id='results']//tr[.//a[normalize-space()='E2E-001']]//a[@title='This evaluation']",
     ))
     .await
     .expect("a link to the evaluation")
