@@ -463,7 +463,8 @@ mod tests {
         let (rec, _) = recorded("flexion_palm_down");
         let draft = rec.draft("0b6f2d4e-3c1a-4f5e-9a7b-1c2d3e4f5a6b");
         assert_eq!(draft.validate(), Ok(()));
-        assert_eq!(draft.algorithm, "madgwick/default");
+        let filter = bioglove_core::fusion::FilterConfig::default();
+        assert_eq!(draft.algorithm, format!("{}/default", filter.name()));
         assert_eq!(draft.date_time, "2025-12-06T05:46:40Z");
         let mut json: serde_json::Value = serde_json::to_value(&draft).unwrap();
         assert!(upload_errors(&json.to_string()).is_empty());
