@@ -310,30 +310,12 @@ async fn bad_uploads_change_nothing(app: &TestApp) {
         .await
         .problem(404, "not-found");
 }
-async fn bad_uploads_change_nothing_small_limit(app: &TestApp) {
-    bad_uploads_change_nothing(app).await
-}
-mod bad_uploads_change_nothing_both {
-    use super::*;
-    // A limit of 1 MB keeps the oversized uploads small.
-    fn limit(s: &mut bioglove::config::Settings) {
-        s.max_raw_log_bytes = 1_000_000;
-    }
-    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-    async fn sqlite() {
-        let app = TestApp::spawn_with(Engine::Sqlite, limit).await.unwrap();
-        bad_uploads_change_nothing_small_limit(&app).await;
-        app.finish().await;
-    }
-    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-    async fn postgres() {
-        let Some(app) = TestApp::spawn_with(Engine::Postgres, limit).await else {
-            return;
-        };
-        bad_uploads_change_nothing_small_limit(&app).await;
-        app.finish().await;
-    }
-}
+// A limit of 1 MB keeps the oversized uploads small.
+on_both_engines!(
+    bad_uploads_change_nothing_both,
+    bad_uploads_change_nothing,
+    |s| s.max_raw_log_bytes = 1_000_000
+);
 
 async fn concurrent_log_uploads_store_one(app: &TestApp) {
     let _f = Fixture::seed(&app.db).await;

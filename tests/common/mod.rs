@@ -391,22 +391,29 @@ impl Fixture {
 
 /// Defines `mod $name { sqlite, postgres }` running `$scenario(app)` on both engines.
 #[macro_export]
+/// `on_both_engines!(name, scenario)`, or `on_both_engines!(name, scenario, |s| …)` with the
+/// settings adjusted for both servers.
 macro_rules! on_both_engines {
     ($name:ident, $scenario:path) => {
+        $crate::on_both_engines!($name, $scenario, |_| {});
+    };
+    ($name:ident, $scenario:path, $adjust:expr) => {
         mod $name {
             use super::*;
             #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
             async fn sqlite() {
-                let app = $crate::common::TestApp::spawn($crate::common::Engine::Sqlite)
-                    .await
-                    .unwrap();
+                let app =
+                    $crate::common::TestApp::spawn_with($crate::common::Engine::Sqlite, $adjust)
+                        .await
+                        .unwrap();
                 $scenario(&app).await;
                 app.finish().await;
             }
             #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
             async fn postgres() {
                 let Some(app) =
-                    $crate::common::TestApp::spawn($crate::common::Engine::Postgres).await
+                    $crate::common::TestApp::spawn_with($crate::common::Engine::Postgres, $adjust)
+                        .await
                 else {
                     return;
                 };

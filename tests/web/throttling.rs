@@ -155,27 +155,12 @@ async fn a_burst_of_parallel_guesses_gets_no_more_than_the_limit(app: &TestApp) 
     assert_eq!(statuses.iter().filter(|s| **s == 429).count(), 11);
 }
 
-mod a_burst_of_parallel_guesses_gets_no_more_than_the_limit_both {
-    // Real argon2 memory cost, so that each check takes long enough for the burst to overlap.
-    async fn spawn(engine: Engine) -> Option<TestApp> {
-        TestApp::spawn_with(engine, |s| s.argon2_memory_kib = 8 * 1024).await
-    }
-    use super::*;
-    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-    async fn sqlite() {
-        let app = spawn(Engine::Sqlite).await.unwrap();
-        a_burst_of_parallel_guesses_gets_no_more_than_the_limit(&app).await;
-        app.finish().await;
-    }
-    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-    async fn postgres() {
-        let Some(app) = spawn(Engine::Postgres).await else {
-            return;
-        };
-        a_burst_of_parallel_guesses_gets_no_more_than_the_limit(&app).await;
-        app.finish().await;
-    }
-}
+// Real argon2 memory cost, so that each check takes long enough for the burst to overlap.
+on_both_engines!(
+    a_burst_of_parallel_guesses_gets_no_more_than_the_limit_both,
+    a_burst_of_parallel_guesses_gets_no_more_than_the_limit,
+    |s| s.argon2_memory_kib = 8 * 1024
+);
 
 async fn guessing_the_current_password_is_throttled_like_a_sign_in(app: &TestApp) {
     let f = Fixture::seed(&app.db).await;
@@ -419,26 +404,11 @@ async fn a_burst_split_over_two_servers_gets_no_more_than_the_limit(app: &TestAp
     assert_eq!(statuses.iter().filter(|s| **s == 429).count(), 11);
 }
 
-mod a_burst_split_over_two_servers_gets_no_more_than_the_limit_both {
-    use super::*;
-    async fn spawn(engine: Engine) -> Option<TestApp> {
-        TestApp::spawn_with(engine, |s| s.argon2_memory_kib = 8 * 1024).await
-    }
-    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-    async fn sqlite() {
-        let app = spawn(Engine::Sqlite).await.unwrap();
-        a_burst_split_over_two_servers_gets_no_more_than_the_limit(&app).await;
-        app.finish().await;
-    }
-    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-    async fn postgres() {
-        let Some(app) = spawn(Engine::Postgres).await else {
-            return;
-        };
-        a_burst_split_over_two_servers_gets_no_more_than_the_limit(&app).await;
-        app.finish().await;
-    }
-}
+on_both_engines!(
+    a_burst_split_over_two_servers_gets_no_more_than_the_limit_both,
+    a_burst_split_over_two_servers_gets_no_more_than_the_limit,
+    |s| s.argon2_memory_kib = 8 * 1024
+);
 
 async fn an_administrator_sees_and_clears_a_throttled_account(app: &TestApp) {
     Fixture::seed(&app.db).await;
