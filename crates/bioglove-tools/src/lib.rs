@@ -5,6 +5,7 @@
 pub mod args;
 pub mod bench_broad;
 pub mod bench_sim;
+pub mod bench_startup;
 pub mod replay;
 pub mod simulate;
 pub mod stats;

@@ -644,6 +644,18 @@ impl EvaluationSession {
         out
     }
 
+    /// The segment orientations of the latest pair, as the angles were computed from them (the
+    /// relative heading kept by [`RelativeHeadingGuard`] included); `None` before the first pair.
+    pub fn last_segments(&self) -> Option<Segments> {
+        self.last_segments
+    }
+
+    /// Whether the latest pair's relative heading of the two IMUs can be trusted: taken from the
+    /// magnetometers, not held by [`RelativeHeadingGuard`].
+    pub fn relative_heading_trusted(&self) -> bool {
+        !self.heading_guard.is_held()
+    }
+
     /// Counters since the start.
     pub fn stats(&self) -> SessionStats {
         self.stats
