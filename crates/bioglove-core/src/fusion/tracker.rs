@@ -72,7 +72,7 @@ impl MagObservation {
     }
 
     /// [`MagObservation::agrees_with`] with the tolerances scaled by `fraction`.
-    fn agrees_within(&self, other: &MagObservation, fraction: f64) -> bool {
+    pub fn agrees_within(&self, other: &MagObservation, fraction: f64) -> bool {
         let norm_ok = ((self.norm_mg - other.norm_mg) / other.norm_mg).abs()
             <= fraction * MagGate::NORM_TOLERANCE;
         let dip_ok = match (self.dip_deg, other.dip_deg) {
@@ -414,6 +414,7 @@ pub struct ImuTracker {
     heading_from_mag: bool,
     recent_turn_deg: f64,
     last_observation: Option<MagObservation>,
+    field_heading_6d_rad: Option<f64>,
     last_t_s: Option<f64>,
     dt_fallbacks: u64,
     reinitialisations: u64,
@@ -444,6 +445,7 @@ impl ImuTracker {
             heading_from_mag: false,
             recent_turn_deg: 0.0,
             last_observation: None,
+            field_heading_6d_rad: None,
             last_t_s: None,
             dt_fallbacks: 0,
             reinitialisations: 0,
@@ -478,6 +480,7 @@ impl ImuTracker {
     ) -> UnitQuaternion<f64> {
         let (dt, long_gap) = self.next_dt(s.t_s);
         let mag = self.profile.mag_axes.to_sensor_axes(s.mag_mg);
+        let raw_mag = mag;
         let step_deg = (dps_to_rad_s(s.gyro_dps) * dt).norm().to_degrees();
         let step_deg = if step_deg.is_finite() {
             step_deg
@@ -506,6 +509,7 @@ impl ImuTracker {
         if mag.is_some() && self.filter.is_initialised() {
             self.heading_from_mag = true;
         }
+        self.field_heading_6d_rad = self.field_heading_6d(&q, &raw_mag);
         q
     }
 
@@ -592,6 +596,24 @@ impl ImuTracker {
     /// The current orientation (sensor → earth, NWU); identity before the first usable sample.
     pub fn orientation(&self) -> UnitQuaternion<f64> {
         self.filter.orientation()
+    }
+
+    /// The heading of a reading's horizontal part in the filter's 6D frame (its 9D frame turned
+    /// back by the heading offset), radians counter-clockwise from that frame's x; `None` without
+    /// a heading offset, or when the reading has hardly any horizontal part.
+    fn field_heading_6d(&self, q: &UnitQuaternion<f64>, mag: &Vector3<f64>) -> Option<f64> {
+        let offset = self.filter.heading_offset_rad()?;
+        let h = q * mag;
+        let horizontal = h.x.hypot(h.y);
+        (horizontal.is_finite() && horizontal > 0.05 * h.norm()).then(|| h.y.atan2(h.x) - offset)
+    }
+
+    /// The latest magnetometer reading's heading in the filter's 6D frame (used or not by the
+    /// filter), radians: two IMUs in the same field differ by their 6D frames' relative heading
+    /// ([`crate::wrist::FieldPair`]). `None` for filters without a heading offset, before a
+    /// reading, or for a near-vertical field.
+    pub fn field_heading_6d_rad(&self) -> Option<f64> {
+        self.field_heading_6d_rad
     }
 
     /// The filter's heading offset ([`super::OrientationFilter::heading_offset_rad`]).

@@ -70,7 +70,7 @@ use crate::rawlog::{
 use crate::rigidity::RigidityMeter;
 use crate::sample::{ImuId, ImuSample};
 use crate::wrist::{
-    AnatomicalEstimator, AnatomicalOutput, AngleMethod, HeadingSource, Mounting,
+    AnatomicalEstimator, AnatomicalOutput, AngleMethod, FieldPair, HeadingSource, Mounting,
     MountingCalibration, NeutralReference, RelativeHeadingGuard, Segments, ThesisOutput,
     WristAngles, WristError, thesis_angles,
 };
@@ -416,16 +416,27 @@ impl EvaluationSession {
             arm_tracker.heading_offset_rad(),
         ) {
             (Some(h), Some(a)) => {
-                let agree = match (
+                let field = match (
                     hand_tracker.mag_observation(),
                     arm_tracker.mag_observation(),
+                    hand_tracker.field_heading_6d_rad(),
+                    arm_tracker.field_heading_6d_rad(),
                 ) {
-                    (Some(x), Some(y)) => x.agrees_with(&y),
-                    _ => false,
+                    (Some(hand), Some(arm), Some(hand_heading), Some(arm_heading)) => {
+                        Some(FieldPair {
+                            relative_heading_rad: arm_heading - hand_heading,
+                            hand,
+                            arm,
+                        })
+                    }
+                    _ => None,
                 };
-                let out = self.heading_guard.update(&segments, (h, a), agree, dt);
+                let out = self.heading_guard.update(&segments, (h, a), field, dt);
                 if out.held {
                     self.quality.guard_held_pairs += 1;
+                }
+                if !out.confirmed {
+                    self.quality.guard_unconfirmed_pairs += 1;
                 }
                 out.segments
             }
@@ -650,10 +661,12 @@ impl EvaluationSession {
         self.last_segments
     }
 
-    /// Whether the latest pair's relative heading of the two IMUs can be trusted: taken from the
-    /// magnetometers, not held by [`RelativeHeadingGuard`].
+    /// Whether the latest pair's relative heading of the two IMUs can be trusted: confirmed by a
+    /// consistent field or by the wrist's constraint since the start
+    /// ([`RelativeHeadingGuard::is_confirmed`]). Filters without a separate heading offset have no
+    /// guard: their relative heading is the magnetometers' and counts as trusted.
     pub fn relative_heading_trusted(&self) -> bool {
-        !self.heading_guard.is_held()
+        !self.heading_guard.is_started() || self.heading_guard.is_confirmed()
     }
 
     /// Counters since the start.

@@ -13,6 +13,12 @@ pub struct QualityMarks {
     /// Share of the measured wrist poses whose relative heading of the two IMUs came from the
     /// wrist's kinematic constraint and the gyros instead of the magnetometers, 0…1.
     pub relative_heading_held_share: f64,
+    /// Share of the measured wrist poses whose relative heading of the two IMUs had not yet been
+    /// confirmed, neither by a field both IMUs saw alike nor by the wrist's kinematic constraint
+    /// (a start in a disturbed field, before informative motion), 0…1: those angles may be off by
+    /// any amount. Absent in marks recorded before it existed (read as 0).
+    #[serde(default)]
+    pub relative_heading_unconfirmed_share: f64,
     /// Frames of one IMU lost between two of the other (the glove sends hand, arm, hand, …).
     pub frames_dropped: u64,
     /// Share of the frames expected that were lost, 0…1.
@@ -44,6 +50,8 @@ pub(crate) struct QualityCounts {
     pub heading_held_pairs: u64,
     /// Of which with the relative heading held ([`crate::wrist::RelativeHeadingGuard`]).
     pub guard_held_pairs: u64,
+    /// Of which with the relative heading not yet confirmed.
+    pub guard_unconfirmed_pairs: u64,
     /// Longest run of rejected magnetometer readings of one IMU, seconds.
     pub longest_rejection_s: f64,
 }
@@ -60,10 +68,16 @@ pub const GYRO_DRIFT_DEG_PER_S: f64 = 0.05;
 /// Added (in quadrature) for pronation measured against a held heading, degrees, scaled by the
 /// share of poses where that happened.
 pub const HELD_HEADING_DEG: f64 = 10.0;
+/// Added (in quadrature) for wrist angles measured with an unconfirmed relative heading, degrees,
+/// scaled by the share of poses where that happened: the relative heading of a start in a
+/// disturbed field can be off by up to 180°; 30° is the order of the errors seen in
+/// `bench startup` before confirmation.
+pub const UNCONFIRMED_RELATIVE_HEADING_DEG: f64 = 30.0;
 
 /// An a-priori estimate of the angle uncertainty from the counts: the independent sources
 /// (base accuracy, an uncalibrated mounting, gyro drift over the longest rejected-field run, a
-/// held pronation heading weighted by its share, and lost frames weighted by theirs) added in
+/// held pronation heading weighted by its share, an unconfirmed relative heading weighted by its
+/// share, and lost frames weighted by theirs) added in
 /// quadrature. It is a figure to compare evaluations by, not a measured error.
 pub(crate) fn angle_uncertainty_deg(counts: &QualityCounts, mounting_calibrated: bool) -> f64 {
     let mounting = if mounting_calibrated {
@@ -73,14 +87,23 @@ pub(crate) fn angle_uncertainty_deg(counts: &QualityCounts, mounting_calibrated:
     };
     let drift = GYRO_DRIFT_DEG_PER_S * counts.longest_rejection_s;
     let held = HELD_HEADING_DEG * share(counts.heading_held_pairs, counts.pairs);
+    let unconfirmed =
+        UNCONFIRMED_RELATIVE_HEADING_DEG * share(counts.guard_unconfirmed_pairs, counts.pairs);
     // A lost frame is a missed pose, not a wrong one; many of them mean a poor link whose
     // variable steps cost the filters accuracy.
     let dropped = BASE_UNCERTAINTY_DEG * share(counts.frames_dropped, counts.frames) * 10.0;
-    [BASE_UNCERTAINTY_DEG, mounting, drift, held, dropped]
-        .iter()
-        .map(|x| x * x)
-        .sum::<f64>()
-        .sqrt()
+    [
+        BASE_UNCERTAINTY_DEG,
+        mounting,
+        drift,
+        held,
+        unconfirmed,
+        dropped,
+    ]
+    .iter()
+    .map(|x| x * x)
+    .sum::<f64>()
+    .sqrt()
 }
 
 /// `part / whole`, 0 when there is no whole.
@@ -97,6 +120,7 @@ impl QualityMarks {
         QualityMarks {
             field_rejected_share: share(counts.mag_rejected, counts.mag_readings),
             relative_heading_held_share: share(counts.guard_held_pairs, counts.pairs),
+            relative_heading_unconfirmed_share: share(counts.guard_unconfirmed_pairs, counts.pairs),
             frames_dropped: counts.frames_dropped,
             frames_dropped_share: share(
                 counts.frames_dropped,

@@ -8,61 +8,255 @@
 //!
 //! A filter with a separate heading offset (VQF: its 9D estimate is the 6D one turned about the
 //! vertical by δ, the magnetometer's part) lets the relative heading be split in two: the 6D
-//! estimates, whose relative heading drifts only with the gyro biases, and `δ_hand − δ_arm`, the
-//! magnetometers' part. [`RelativeHeadingGuard`] keeps a trusted value of that part:
+//! estimates (gyro and accelerometer), whose relative heading drifts only with the gyro biases,
+//! and one angle between them, the *relative heading* x here. Two things measure x:
 //!
-//! - it follows `δ_hand − δ_arm` while that stays within [`INNOVATION_TOLERANCE_DEG`] of it;
-//! - beyond, the field is taken as disturbed and the trusted value is held (the relative heading
-//!   then comes from the gyros);
-//! - while held, the wrist's kinematic constraint corrects it: the wrist has two rotational
-//!   degrees of freedom (pronation happens in the forearm), so the hand's rotation in the
-//!   forearm's frame has no twist about the hand's long axis (intrinsic x-z-y, see the
-//!   [parent module](super)). A wrong relative heading shows up as such a twist wherever the hand's
-//!   long axis is not horizontal; the held value is turned toward the heading that removes it
-//!   (time constant [`KINEMATIC_TAU_S`]). That is the idea of D. Laidig, T. Seel et al.'s
-//!   magnetometer-free joint angles from kinematic constraints ("Exploiting kinematic constraints
-//!   to compensate magnetometer disturbances when calculating joint angles of approximate hinge
-//!   joints from orientation estimates of inertial sensors", IEEE ICORR 2017), for the wrist's
-//!   two degrees of freedom;
-//! - the hold ends when the magnetometers' value comes back within half the tolerance (the
-//!   disturbance left), or when for [`ACCEPT_AFTER_S`] the two IMUs have seen the same field
-//!   strength and dip and the constraint does not contradict the magnetometers' value (the field
-//!   was disturbed when the trusted value was taken, at start-up for example: it must not stay
-//!   wrong for ever).
+//! - **the field**: each IMU's latest reading, turned into its 6D frame, points at some heading;
+//!   in the same field x is the difference of the two. That is trusted only when both IMUs see
+//!   the same strength and dip ([`FieldPair::agree`]) for [`FIELD_CONSISTENT_S`] and the value is
+//!   steady. It does not use the filters' own magnetometer references, so a field that was
+//!   disturbed when a filter started cannot lock a wrong value in (VQF keeps the reference it
+//!   started with and refuses the true field as "new" for tens of seconds);
+//! - **the wrist's kinematic constraint**: the wrist has two rotational degrees of freedom
+//!   (pronation happens in the forearm), flexion about the forearm's x, then deviation about the
+//!   hand's z, so those two axes stay perpendicular (no twist of the intrinsic x-z-y
+//!   decomposition, see the [parent module](super)). With the hand's 6D frame turned by x that
+//!   reads `f(x) = (R_arm·x̂)·(Rz(x)·R_hand·ẑ) = A cos x + B sin x + C = 0`, one equation per pose
+//!   that sees x wherever both axes have a horizontal part. This is the 2-DoF constraint of
+//!   D. Laidig, D. Lehmann, M.-A. Bégin, T. Seel, "Magnetometer-free realtime inertial motion
+//!   tracking by exploitation of kinematic constraints in 2-DoF joints", IEEE EMBC 2019 (and for
+//!   hinge joints D. Laidig, T. Schauer, T. Seel, "Exploiting kinematic constraints to compensate
+//!   magnetometer disturbances when calculating joint angles of approximate hinge joints from
+//!   orientation estimates of inertial sensors", IEEE ICORR 2017). As there, the poses of a
+//!   window are fitted together: `Σ f_k(x)²` is a quadratic form in `(cos x, sin x, 1)`, so a
+//!   3×3 matrix with exponential forgetting ([`CONSTRAINT_WINDOW_S`]) holds the whole window, and
+//!   its global minimum is found by a scan, not by descending from the current value (which
+//!   stalls or picks the wrong root when the current value is 150° off). The fit counts as
+//!   *confident* when the window holds enough information ([`CONSTRAINT_MIN_INFORMATION`]), the
+//!   poses fit ([`CONSTRAINT_MAX_RESIDUAL_DEG`]) and the cost's second minimum (a single pose has
+//!   two roots) is clearly worse ([`CONSTRAINT_MIN_RIVAL`]): motion has made x observable.
+//!
+//! [`RelativeHeadingGuard`] keeps a value of x:
+//!
+//! - it follows the field (time constant [`FOLLOW_TAU_S`]) while that is consistent and within
+//!   [`INNOVATION_TOLERANCE_DEG`];
+//! - otherwise the value is *held* (the gyros carry it), and the constraint corrects it: a
+//!   confident fit more than [`SEED_DISTANCE_DEG`] away replaces it, and wherever a pose sees the
+//!   heading a small step removes the remaining twist (time constant [`KINEMATIC_TAU_S`]);
+//! - the hold ends when the field comes back to the held value, or when it has been consistent
+//!   for [`FIELD_CONSISTENT_S`] and the constraint does not contradict it; the value then jumps to
+//!   the field's, even if the field was never seen undisturbed before;
+//! - the value is *confirmed* once a consistent field or a confident fit has agreed with it.
+//!   Until then (a start-up in a disturbed field, before informative motion) it is a guess, and
+//!   the session says so.
 
 use core::f64::consts::PI;
 
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{Segments, wrap_rad};
+use crate::fusion::{MagGate, MagObservation};
 
-/// Largest difference between the magnetometers' relative heading and the trusted one still
-/// followed, degrees.
+/// Largest difference between the field's relative heading and the kept one still followed,
+/// degrees.
 pub const INNOVATION_TOLERANCE_DEG: f64 = 4.0;
-/// Time constant with which the trusted value follows the magnetometers, seconds.
+/// Time constant with which the kept value follows the field, seconds.
 pub const FOLLOW_TAU_S: f64 = 20.0;
 /// Time constant of the kinematic correction where the constraint is fully observable, s.
 pub const KINEMATIC_TAU_S: f64 = 3.0;
 /// Least sensitivity of the twist to the relative heading (sine of the hand axis's elevation)
 /// for the constraint to be used.
 pub const MIN_OBSERVABILITY: f64 = 0.25;
-/// How long the two IMUs must see the same field before the magnetometers' value is accepted
-/// again while the constraint does not contradict it, seconds.
-pub const ACCEPT_AFTER_S: f64 = 10.0;
-/// Largest twist (low-passed over the observable poses) at the magnetometers' value for the
-/// constraint not to contradict it, degrees.
+/// Time constant of the low-pass on the field's relative heading, seconds.
+pub const FIELD_TAU_S: f64 = 2.0;
+/// How long the two IMUs must see the same field strength and dip (within
+/// [`CONSISTENT_FRACTION`] of the tolerances), with the field's relative heading staying within
+/// [`INNOVATION_TOLERANCE_DEG`], for the field to count as consistent, seconds.
+pub const FIELD_CONSISTENT_S: f64 = 3.0;
+/// Share of the field agreement tolerances ([`MagObservation::agrees_with`]) within which the
+/// two IMUs' fields (their differences low-passed with [`FIELD_TAU_S`]) must agree to count as
+/// consistent: a disturbance can turn the field a long
+/// way while changing its strength by 10 % and its dip by 5°, and two IMUs in one room differ by
+/// their calibration errors only (a few percent, a degree or two).
+pub const CONSISTENT_FRACTION: f64 = 0.5;
+/// Least length of the low-passed unit vector of the field's relative heading for it to count
+/// as steady (0.985: a spread of about ±10°).
+pub const FIELD_STEADY: f64 = 0.985;
+/// Largest RMS twist of the constraint fit's poses at the field's value for the constraint not to
+/// contradict it (where the poses hold [`CONSTRAINT_MIN_INFORMATION`]), degrees.
 pub const ACCEPT_TWIST_DEG: f64 = 5.0;
+/// Time constant of the constraint fit's forgetting, seconds.
+pub const CONSTRAINT_WINDOW_S: f64 = 20.0;
+/// Least information of the fit, `Σ f'(x)²` over the window at its minimum, for it to count:
+/// about 4 s of poses at 22 Hz with the heading's effect on the twist half of its largest.
+pub const CONSTRAINT_MIN_INFORMATION: f64 = 20.0;
+/// Largest RMS twist residual at the fit's minimum for it to count, degrees: the poses must
+/// agree with one relative heading.
+pub const CONSTRAINT_MAX_RESIDUAL_DEG: f64 = 5.0;
+/// Least excess of the fit's cost `Σ f(x)²` at its second minimum over its first for the fit to
+/// count (for instance 80 poses twisted by 9°).
+pub const CONSTRAINT_MIN_RIVAL: f64 = 2.0;
+/// A confident fit this far from the kept value replaces it, degrees.
+pub const SEED_DISTANCE_DEG: f64 = 20.0;
+/// Largest distance between a confident fit and the field (or the kept value) for them to agree,
+/// degrees.
+pub const CONSTRAINT_AGREE_DEG: f64 = 10.0;
+
+/// The two IMUs' latest fields for one pair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FieldPair {
+    /// The relative heading x (see the module docs) the two readings imply: the heading of the
+    /// arm's reading in its 6D frame minus the hand's in its own, radians.
+    pub relative_heading_rad: f64,
+    /// The hand's reading: strength and dip.
+    pub hand: MagObservation,
+    /// The arm's reading.
+    pub arm: MagObservation,
+}
 
 /// What the guard did for one pair of orientations.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GuardOutput {
     /// The segments with the hand's heading corrected.
     pub segments: Segments,
-    /// Whether the magnetometers' relative heading was refused (held, or kinematic).
+    /// Whether the field's relative heading was refused (held, or kinematic).
     pub held: bool,
+    /// Whether the kept relative heading has been confirmed by a consistent field or a
+    /// confident constraint fit since the start.
+    pub confirmed: bool,
     /// The correction applied to the hand's heading, degrees.
     pub correction_deg: f64,
+}
+
+/// The constraint fit over a forgetting window: `Σ λ^age (v·u(x))²` with
+/// `u(x) = (cos x, sin x, 1)`, kept as the matrix `Σ λ^age v vᵀ`.
+#[derive(Debug, Clone, PartialEq)]
+struct ConstraintFit {
+    m: Matrix3<f64>,
+    /// `Σ λ^age`: the window's pose count.
+    poses: f64,
+}
+
+impl Default for ConstraintFit {
+    fn default() -> Self {
+        ConstraintFit {
+            m: Matrix3::zeros(),
+            poses: 0.0,
+        }
+    }
+}
+
+fn unit_u(x: f64) -> Vector3<f64> {
+    Vector3::new(x.cos(), x.sin(), 1.0)
+}
+
+impl ConstraintFit {
+    /// Adds one pose (6D segment orientations) after forgetting over `dt_s`.
+    fn push(&mut self, hand: &UnitQuaternion<f64>, arm: &UnitQuaternion<f64>, dt_s: f64) {
+        let a = arm * Vector3::x();
+        let b = hand * Vector3::z();
+        let v = Vector3::new(a.x * b.x + a.y * b.y, a.y * b.x - a.x * b.y, a.z * b.z);
+        let lambda = (-dt_s / CONSTRAINT_WINDOW_S).exp();
+        self.m = self.m * lambda + v * v.transpose();
+        self.poses = self.poses * lambda + 1.0;
+    }
+
+    fn cost(&self, x: f64) -> f64 {
+        let u = unit_u(x);
+        u.dot(&(self.m * u))
+    }
+
+    /// The global minimum of the cost if the fit is confident (see the module docs); minima
+    /// where the current pose (6D segment orientations) would be anatomically impossible are
+    /// left out.
+    fn solve(&self, hand: &UnitQuaternion<f64>, arm: &UnitQuaternion<f64>) -> Option<f64> {
+        const STEPS: usize = 120;
+        let step = 2.0 * PI / STEPS as f64;
+        let costs: Vec<f64> = (0..STEPS).map(|i| self.cost(i as f64 * step)).collect();
+        // Local minima of the scan (a trigonometric polynomial of degree 2 has at most two).
+        let mut minima: Vec<usize> = (0..STEPS)
+            .filter(|&i| {
+                let prev = costs[(i + STEPS - 1) % STEPS];
+                let next = costs[(i + 1) % STEPS];
+                costs[i] < prev && costs[i] <= next
+            })
+            .filter(|&i| plausible(hand, arm, i as f64 * step))
+            .collect();
+        minima.sort_by(|&i, &j| costs[i].total_cmp(&costs[j]));
+        let &best = minima.first()?;
+        // Newton steps on the derivative, each within one scan step.
+        let mut x = best as f64 * step;
+        for _ in 0..4 {
+            let (d1, d2) = self.derivatives(x);
+            if d2 <= 0.0 {
+                break;
+            }
+            x += (-d1 / d2).clamp(-step, step);
+        }
+        let j = self.cost(x).max(0.0);
+        let information = self.information(x);
+        let residual = self.residual(x);
+        let rival = minima.get(1).map_or(f64::INFINITY, |&i| costs[i]) - j;
+        (information >= CONSTRAINT_MIN_INFORMATION
+            && residual <= CONSTRAINT_MAX_RESIDUAL_DEG.to_radians().sin()
+            && rival >= CONSTRAINT_MIN_RIVAL)
+            .then(|| wrap_rad(x))
+    }
+
+    /// `Σ f'(x)²` over the window: how much the poses see the heading at `x`.
+    fn information(&self, x: f64) -> f64 {
+        let du = Vector3::new(-x.sin(), x.cos(), 0.0);
+        du.dot(&(self.m * du))
+    }
+
+    /// RMS of the residuals `f(x)` over the window.
+    fn residual(&self, x: f64) -> f64 {
+        (self.cost(x).max(0.0) / self.poses.max(1.0)).sqrt()
+    }
+
+    /// Whether the window's poses see the heading at `x` and do not fit it.
+    fn contradicts(&self, x: f64) -> bool {
+        self.information(x) >= CONSTRAINT_MIN_INFORMATION
+            && self.residual(x) > ACCEPT_TWIST_DEG.to_radians().sin()
+    }
+
+    /// First and second derivatives of the cost at `x`.
+    fn derivatives(&self, x: f64) -> (f64, f64) {
+        let u = unit_u(x);
+        let du = Vector3::new(-x.sin(), x.cos(), 0.0);
+        let ddu = Vector3::new(-x.cos(), -x.sin(), 0.0);
+        let mu = self.m * u;
+        (
+            2.0 * du.dot(&mu),
+            2.0 * (ddu.dot(&mu) + du.dot(&(self.m * du))),
+        )
+    }
+}
+
+/// Largest deviation, flexion and twist of a plausible wrist pose, degrees: beyond the
+/// wrist's range of motion with a margin (normal ranges: 30° ulnar, 80° flexion).
+const PLAUSIBLE_DEG: [f64; 3] = [60.0, 120.0, 45.0];
+
+/// Whether the hand (6D) turned by `x` about the vertical makes a wrist pose within
+/// [`PLAUSIBLE_DEG`] with the forearm: a single pose satisfies the constraint at two headings,
+/// and the second often has the hand pointing back at the elbow.
+fn plausible(hand: &UnitQuaternion<f64>, arm: &UnitQuaternion<f64>, x: f64) -> bool {
+    let r = (arm.inverse() * about_z(x) * hand).to_rotation_matrix();
+    let m = r.matrix();
+    // Intrinsic x-z-y: m01 = −sin(deviation), flexion = atan2(m21, m11), twist = atan2(m02, m00).
+    let [deviation, flexion, twist] = PLAUSIBLE_DEG.map(f64::to_radians);
+    m[(0, 1)].abs() <= deviation.sin()
+        && m[(2, 1)].atan2(m[(1, 1)]).abs() <= flexion
+        && m[(0, 2)].atan2(m[(0, 0)]).abs() <= twist
+}
+
+/// The relative heading x that puts the hand's long axis (6D) over the forearm's seen from above;
+/// `None` when either is near vertical.
+fn in_line(hand: &UnitQuaternion<f64>, arm: &UnitQuaternion<f64>) -> Option<f64> {
+    let (h, a) = (hand * Vector3::y(), arm * Vector3::y());
+    let horizontal = |v: &Vector3<f64>| v.x.hypot(v.y) >= MIN_OBSERVABILITY;
+    (horizontal(&h) && horizontal(&a)).then(|| wrap_rad(a.y.atan2(a.x) - h.y.atan2(h.x)))
 }
 
 /// Keeps the two IMUs' relative heading; see the module docs.
@@ -70,9 +264,15 @@ pub struct GuardOutput {
 pub struct RelativeHeadingGuard {
     trusted_rad: Option<f64>,
     held: bool,
+    confirmed: bool,
     agree_s: f64,
-    /// Low-passed twist at the magnetometers' value over observable poses, radians.
-    twist_at_mag_rad: f64,
+    /// Low-passed unit vector of the field's relative heading.
+    field_lp: Option<Vector2<f64>>,
+    /// The field's value where the current consistent stretch began.
+    stretch_start_rad: Option<f64>,
+    /// Low-passed differences of the two fields: relative strength, dip (degrees).
+    difference_lp: Option<(f64, f64)>,
+    fit: ConstraintFit,
 }
 
 /// The twist (radians) about the hand's long axis of the hand's rotation in the forearm's frame,
@@ -91,25 +291,39 @@ fn turned(segments: &Segments, angle_rad: f64) -> Segments {
     }
 }
 
+fn about_z(angle_rad: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), angle_rad)
+}
+
 impl RelativeHeadingGuard {
-    /// A guard with no trusted value yet (the first pair sets it).
+    /// A guard with no value yet (the first pair sets it).
     pub fn new() -> Self {
         RelativeHeadingGuard::default()
     }
 
-    /// Whether the magnetometers' relative heading is currently refused.
+    /// Whether the field's relative heading is currently refused.
     pub fn is_held(&self) -> bool {
         self.held
     }
 
+    /// Whether a pair has been seen.
+    pub fn is_started(&self) -> bool {
+        self.trusted_rad.is_some()
+    }
+
+    /// Whether the kept relative heading has been confirmed (see the module docs).
+    pub fn is_confirmed(&self) -> bool {
+        self.confirmed
+    }
+
     /// One pair: `segments` from the filters' (9D) orientations, `offsets_rad` the filters'
-    /// heading offsets (hand, arm; δ of the module docs), `fields_agree` whether the two IMUs'
-    /// latest fields have the same strength and dip, `dt_s` the time since the previous pair.
+    /// heading offsets (hand, arm; δ of the module docs), `field` the two IMUs' latest fields
+    /// (`None` when either has none), `dt_s` the time since the previous pair.
     pub fn update(
         &mut self,
         segments: &Segments,
         offsets_rad: (f64, f64),
-        fields_agree: bool,
+        field: Option<FieldPair>,
         dt_s: f64,
     ) -> GuardOutput {
         let dt = if dt_s.is_finite() && dt_s > 0.0 {
@@ -117,48 +331,108 @@ impl RelativeHeadingGuard {
         } else {
             0.0
         };
+        // The filters' own relative heading: the 9D segments have it.
         let magnetic = wrap_rad(offsets_rad.0 - offsets_rad.1);
-        let trusted = *self.trusted_rad.get_or_insert(magnetic);
-        let innovation = wrap_rad(magnetic - trusted);
-        let tolerance = INNOVATION_TOLERANCE_DEG.to_radians();
-
-        // The constraint at the magnetometers' value: twist and its sensitivity to the heading.
-        let twist = wrist_twist_rad(segments);
-        let eps = 1e-3;
-        let slope = (wrap_rad(wrist_twist_rad(&turned(segments, eps)) - twist)) / eps;
-        let observable = slope.abs() >= MIN_OBSERVABILITY && twist.abs() < PI / 2.0;
-        if observable {
-            let k = dt / (dt + KINEMATIC_TAU_S);
-            self.twist_at_mag_rad += k * (twist - self.twist_at_mag_rad);
+        let agree = field.is_some_and(|f| f.hand.agrees_with(&f.arm));
+        // The closer agreement is judged on low-passed differences: in motion each dip carries
+        // the accelerometer's error of the moment.
+        if let Some(f) = field {
+            let norm = f.hand.norm_mg / f.arm.norm_mg - 1.0;
+            let dip = match (f.hand.dip_deg, f.arm.dip_deg) {
+                (Some(h), Some(a)) => Some(h - a),
+                _ => None,
+            };
+            let k = dt / (dt + FIELD_TAU_S);
+            self.difference_lp = Some(match self.difference_lp {
+                Some((n, d)) => (n + k * (norm - n), dip.map_or(d, |x| d + k * (x - d))),
+                None => (norm, dip.unwrap_or(0.0)),
+            });
         }
-        self.agree_s = if fields_agree { self.agree_s + dt } else { 0.0 };
-
-        let mut trusted = trusted;
-        if self.held {
-            let back = innovation.abs() <= 0.5 * tolerance;
-            let accept = self.agree_s >= ACCEPT_AFTER_S
-                && self.twist_at_mag_rad.abs() <= ACCEPT_TWIST_DEG.to_radians();
-            if back || accept {
-                self.held = false;
-                trusted = magnetic;
-                self.twist_at_mag_rad = 0.0;
+        let close = agree
+            && self.difference_lp.is_some_and(|(n, d)| {
+                n.abs() <= CONSISTENT_FRACTION * MagGate::NORM_TOLERANCE
+                    && d.abs() <= CONSISTENT_FRACTION * MagGate::DIP_TOLERANCE_DEG
+            });
+        if let Some(f) = field.filter(|f| f.relative_heading_rad.is_finite()) {
+            let u = Vector2::new(f.relative_heading_rad.cos(), f.relative_heading_rad.sin());
+            // Averaged over the consistent stretch only: a disturbance's values must not linger.
+            self.field_lp = Some(match self.field_lp {
+                Some(lp) if close => lp + (u - lp) * (dt / (dt + FIELD_TAU_S)),
+                _ => u,
+            });
+        }
+        let measured = self.field_lp.map_or(magnetic, |v| v.y.atan2(v.x));
+        // A consistent stretch: the fields agree closely and the value stays within the
+        // tolerance of where the stretch began (a disturbance coming in slowly keeps moving it).
+        let tolerance = INNOVATION_TOLERANCE_DEG.to_radians();
+        match self.stretch_start_rad {
+            Some(start) if close && wrap_rad(measured - start).abs() <= tolerance => {
+                self.agree_s += dt;
             }
-        } else if innovation.abs() > tolerance
-            || self.twist_at_mag_rad.abs() > ACCEPT_TWIST_DEG.to_radians()
-        {
-            // The magnetometers moved away from the trusted value, or the constraint contradicts
-            // them (a disturbance that turned the field from the start, or without changing its
-            // strength and dip).
+            _ => {
+                self.agree_s = 0.0;
+                self.stretch_start_rad = close.then_some(measured);
+            }
+        }
+        let steady = self.field_lp.is_some_and(|v| v.norm() >= FIELD_STEADY);
+        // The 6D frames, where the constraint fit lives.
+        let hand6 = about_z(-offsets_rad.0) * segments.hand;
+        let arm6 = about_z(-offsets_rad.1) * segments.arm;
+        let first = self.trusted_rad.is_none();
+        if first && field.is_some() && !close {
+            // A start in fields that differ is not followed, and the disturbed field's value is
+            // arbitrary: start from the hand in line with the forearm seen from above, which is
+            // off by the wrist's angle in the horizontal plane at most.
+            self.held = true;
+            self.trusted_rad = Some(in_line(&hand6, &arm6).unwrap_or(measured));
+        }
+        let mut trusted = *self.trusted_rad.get_or_insert(measured);
+        self.fit.push(&hand6, &arm6, dt);
+        let fit = self.fit.solve(&hand6, &arm6);
+
+        // The constraint contradicts the field where the window's poses see the heading and do
+        // not fit the field's value.
+        let contradicted = self.fit.contradicts(measured)
+            || fit
+                .is_some_and(|c| wrap_rad(measured - c).abs() > CONSTRAINT_AGREE_DEG.to_radians());
+        let consistent = self.agree_s >= FIELD_CONSISTENT_S && steady && !contradicted;
+
+        let innovation = wrap_rad(measured - trusted);
+        if self.held {
+            let back = self.confirmed && agree && innovation.abs() <= 0.5 * tolerance;
+            if back || consistent {
+                self.held = false;
+                trusted = measured;
+            }
+        } else if (field.is_some() && !agree) || innovation.abs() > tolerance || contradicted {
+            // The field moved away from the kept value, the two IMUs see different fields, or
+            // the constraint contradicts the field (a disturbance that turned it without changing
+            // its strength and dip).
             self.held = true;
         }
         if !self.held {
             let k = dt / (dt + FOLLOW_TAU_S);
             trusted = wrap_rad(trusted + k * innovation);
+            if consistent {
+                self.confirmed = true;
+            }
         }
-        // The constraint corrects the trusted value wherever it sees the heading: the
+        if let Some(c) = fit {
+            let off = wrap_rad(trusted - c).abs();
+            if off > SEED_DISTANCE_DEG.to_radians() {
+                // Motion has shown the relative heading, and it is not the kept one.
+                trusted = c;
+                self.held = true;
+            }
+            if off <= CONSTRAINT_AGREE_DEG.to_radians() || off > SEED_DISTANCE_DEG.to_radians() {
+                self.confirmed = true;
+            }
+        }
+        // The constraint corrects the kept value wherever a pose sees the heading: the
         // correction turns the hand by (trusted − magnetic); the twist there.
         let corrected = turned(segments, wrap_rad(trusted - magnetic));
         let raw = wrist_twist_rad(&corrected);
+        let eps = 1e-3;
         let slope = wrap_rad(wrist_twist_rad(&turned(&corrected, eps)) - raw) / eps;
         // Far from the solution the linearisation only gives the direction: the step is
         // limited as if the twist were at most 30°.
@@ -172,6 +446,7 @@ impl RelativeHeadingGuard {
         GuardOutput {
             segments: turned(segments, correction),
             held: self.held,
+            confirmed: self.confirmed,
             correction_deg: correction.to_degrees(),
         }
     }
@@ -213,6 +488,23 @@ mod tests {
         assert!(wrist_twist_rad(&turned(&up, 0.3)).abs() > 0.2);
     }
 
+    /// The fields of both IMUs for the guard: the hand's turned by `wrong` (radians, what its
+    /// filter then follows), and with a dip `dip_off_deg` away from the arm's.
+    fn fields(wrong: f64, dip_off_deg: f64) -> Option<FieldPair> {
+        let earth = MagObservation {
+            norm_mg: 480.0,
+            dip_deg: Some(60.0),
+        };
+        Some(FieldPair {
+            relative_heading_rad: wrong,
+            hand: MagObservation {
+                dip_deg: Some(60.0 + dip_off_deg),
+                ..earth
+            },
+            arm: earth,
+        })
+    }
+
     #[test]
     fn holds_the_relative_heading_through_a_disturbance_and_follows_it_otherwise() {
         let mut guard = RelativeHeadingGuard::new();
@@ -221,34 +513,104 @@ mod tests {
         for k in 0..2000 {
             let t = k as f64 * dt;
             let truth = pose(t);
-            // The hand's magnetometer turns its heading by 40° between 20 and 60 s.
-            let wrong = if (20.0..60.0).contains(&t) { 0.7 } else { 0.0 };
+            // The hand's field turns its heading by 40° and its dip by 15° between 20 and 60 s.
+            let disturbed = (20.0..60.0).contains(&t);
+            let wrong = if disturbed { 0.7 } else { 0.0 };
+            let dip = if disturbed { 15.0 } else { 0.0 };
             let seen = turned(&truth, wrong);
-            let out = guard.update(&seen, (wrong, 0.0), false, dt);
+            let out = guard.update(&seen, (wrong, 0.0), fields(wrong, dip), dt);
             worst = worst.max(flexion_error_deg(&out, &truth));
-            assert_eq!(out.held, (20.0..60.0).contains(&t), "t = {t}");
+            assert_eq!(out.held, disturbed, "t = {t}");
+            // Confirmed once the field has been consistent for a while (or the constraint has
+            // agreed with it), and from then on.
+            if k == 0 {
+                assert!(!out.confirmed);
+            } else if t >= FIELD_CONSISTENT_S + 0.1 {
+                assert!(out.confirmed, "t = {t}");
+            }
         }
         assert!(worst < 0.5, "{worst}°");
     }
 
     #[test]
-    fn a_wrong_start_converges_by_the_constraint_and_is_released_when_the_fields_agree() {
+    fn a_start_150_degrees_off_in_a_field_that_looks_right_is_found_by_the_constraint() {
+        // The hand's field is turned by 150° from the start without changing its strength or dip
+        // (nothing in the magnetometers shows it), and stays. Only the constraint can tell.
         let mut guard = RelativeHeadingGuard::new();
         let dt = 0.045;
-        let mut last = f64::NAN;
-        for k in 0..1500 {
+        let wrong = 150f64.to_radians();
+        let mut confirmed_at = None;
+        for k in 0..(30.0 / dt) as usize {
             let t = k as f64 * dt;
             let truth = pose(t);
-            // Disturbed from the start, by 60°, gone at 20 s; the fields agree from then on.
-            let wrong = if t < 20.0 { 1.05 } else { 0.0 };
-            let out = guard.update(&turned(&truth, wrong), (wrong, 0.0), t >= 20.0, dt);
-            last = flexion_error_deg(&out, &truth);
-            if (18.0..20.0).contains(&t) {
-                // Within 18 s the constraint has pulled most of the 60° out.
-                assert!(last < 10.0, "t = {t}: {last}°");
+            let out = guard.update(&turned(&truth, wrong), (wrong, 0.0), fields(wrong, 0.0), dt);
+            let error = flexion_error_deg(&out, &truth);
+            if out.confirmed && confirmed_at.is_none() {
+                confirmed_at = Some(t);
+            }
+            if t >= 10.0 {
+                // The informative motion of the first seconds has shown the heading.
+                assert!(error < 3.0, "t = {t}: {error}°");
+                assert!(out.held && out.confirmed, "t = {t}");
             }
         }
-        assert!(last < 0.5, "{last}°");
-        assert!(!guard.is_held());
+        assert!(confirmed_at.is_some_and(|t| t < 10.0), "{confirmed_at:?}");
+    }
+
+    #[test]
+    fn the_constraint_fit_finds_the_heading_and_refuses_a_single_pose() {
+        let dt = 0.045;
+        let x = 2.0;
+        let mut fit = ConstraintFit::default();
+        let s = pose(1.96);
+        let (hand, arm) = (about_z(-x) * s.hand, s.arm);
+        for _ in 0..2000 {
+            fit.push(&hand, &arm, 0.2 * dt);
+        }
+        // One pose fits two headings: no answer, although it sees the heading well.
+        assert!(
+            fit.information(x) > CONSTRAINT_MIN_INFORMATION,
+            "{}",
+            fit.information(x)
+        );
+        assert!(fit.residual(x) < 1e-9);
+        assert_eq!(fit.solve(&hand, &arm), None);
+        // Moving poses leave one.
+        let mut fit = ConstraintFit::default();
+        for k in 0..400 {
+            let s = pose(k as f64 * dt);
+            fit.push(&(about_z(-x) * s.hand), &s.arm, dt);
+        }
+        let found = fit.solve(&(about_z(-x) * s.hand), &s.arm).unwrap();
+        assert!(wrap_rad(found - x).abs() < 1e-6, "{found}");
+        assert!(fit.contradicts(x + 0.3) && !fit.contradicts(x));
+    }
+
+    #[test]
+    fn a_disturbed_start_is_held_and_released_when_the_fields_agree_even_if_never_seen_clean() {
+        // Hand horizontal and still (the constraint sees nothing), its field turned by 100° and
+        // its dip by 20° from the start, gone at 20 s.
+        let truth = model::segments(
+            Limb::Right,
+            ArmPosture::new(30.0, 0.0),
+            WristAngles::new(0.0, 0.0, 90.0),
+        );
+        let mut guard = RelativeHeadingGuard::new();
+        let dt = 0.045;
+        let wrong = 100f64.to_radians();
+        let mut last = None;
+        for k in 0..(30.0 / dt) as usize {
+            let t = k as f64 * dt;
+            let (w, dip) = if t < 20.0 { (wrong, 20.0) } else { (0.0, 0.0) };
+            // The hand's filter keeps the heading it took in the disturbed field.
+            let out = guard.update(&turned(&truth, wrong), (wrong, 0.0), fields(w, dip), dt);
+            if t < 20.0 {
+                assert!(out.held && !out.confirmed, "t = {t}");
+            }
+            last = Some(out);
+        }
+        let out = last.unwrap();
+        assert!(!out.held && out.confirmed);
+        assert!(flexion_error_deg(&out, &truth) < 0.5);
     }
 }

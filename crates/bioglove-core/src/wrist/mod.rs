@@ -96,7 +96,7 @@ use crate::sample::ImuId;
 pub use anatomical::{
     AnatomicalConfig, AnatomicalEstimator, AnatomicalOutput, HeadingSource, NeutralReference,
 };
-pub use constraint::{GuardOutput, RelativeHeadingGuard};
+pub use constraint::{FieldPair, GuardOutput, RelativeHeadingGuard};
 pub use mounting::{CalibrationPhase, MountingCalibration, MountingCalibrator, MountingError};
 pub use thesis::{ThesisInputs, ThesisOutput, thesis_angles, thesis_angles_from_euler};
 
