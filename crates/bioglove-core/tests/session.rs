@@ -903,3 +903,133 @@ fn a_mounting_calibration_is_used_for_the_angles() {
     calibrated.set_mounting_calibration(None);
     assert!(!calibrated.quality().mounting_calibrated);
 }
+
+/// Adds `extra_mg` (earth frame, NWU) to the hand IMU's field for the loops where `present`
+/// says so: an object near the hand.
+fn with_hand_field(
+    mut samples: Vec<ImuSample>,
+    extra_mg: Vector3<f64>,
+    present: impl Fn(usize) -> bool,
+) -> Vec<ImuSample> {
+    let mapping = DeviceProfile::GLOVE.mag_axes;
+    for (i, s) in samples.iter_mut().enumerate() {
+        if s.imu != ImuId::Hand || !present(i / 2) {
+            continue;
+        }
+        // The stream's sensors are still between loops: gravity gives the tilt, the field the
+        // rest; the extra field is added in the sensor's axes.
+        let m = mapping.to_sensor_axes(s.mag_mg);
+        let q = UnitQuaternion::face_towards(&s.accel_g, &m);
+        let q_earth = UnitQuaternion::face_towards(&Vector3::z(), &FIELD);
+        let to_sensor = q * q_earth.inverse();
+        s.mag_mg = mapping.to_wire_axes(m + to_sensor * extra_mg);
+    }
+    samples
+}
+
+/// An object beside the hand at the start: the field there is 21 % weaker and turned by 74°, so
+/// a filter started in it takes a heading 74° off.
+const START_DISTURBANCE_MG: Vector3<f64> = Vector3::new(-150.0, 250.0, 150.0);
+
+/// Runs a session over `samples` and after each loop calls `check` with the loop's index, the
+/// session and the larger of the flexion and deviation errors against `poses`, degrees.
+fn wrist_errors(
+    limb: Limb,
+    placement: Placement,
+    poses: &[Pose],
+    samples: &[ImuSample],
+    mut check: impl FnMut(usize, &EvaluationSession, f64),
+) {
+    let mut s = session(limb, placement, AngleMethod::Anatomical);
+    for (k, pair) in samples.chunks(2).enumerate() {
+        feed(&mut s, pair);
+        let a = s.live().angles.unwrap();
+        let truth = poses[k].angles;
+        let error = (a.flexion_extension_deg - truth.flexion_extension_deg)
+            .abs()
+            .max((a.radial_ulnar_deg - truth.radial_ulnar_deg).abs());
+        check(k, &s, error);
+    }
+}
+
+#[test]
+fn a_start_in_a_disturbed_field_is_flagged_and_follows_the_field_once_it_is_consistent() {
+    let (limb, placement) = (Limb::Right, Placement::Top);
+    // The flexion/deviation sweep, palm down; the object leaves at loop 300 (13.6 s).
+    let poses = flexion_and_deviation_sweep();
+    let samples = with_hand_field(
+        stream(limb, placement, &poses),
+        START_DISTURBANCE_MG,
+        |k| k < 300,
+    );
+    let mut unconfirmed_share = None;
+    wrist_errors(limb, placement, &poses, &samples, |k, s, error| {
+        // Nothing has shown the relative heading yet while the sweep holds still.
+        if k < 40 {
+            assert!(!s.relative_heading_trusted(), "loop {k}");
+        }
+        if k == 299 {
+            unconfirmed_share = Some(s.quality().relative_heading_unconfirmed_share);
+        }
+        // Within 5 s of the field being the same at both IMUs, the angles follow it.
+        if k >= 300 + 110 {
+            assert!(s.relative_heading_trusted(), "loop {k}");
+            assert!(error < 3.0, "loop {k}: {error}°");
+        }
+    });
+    let share = unconfirmed_share.unwrap();
+    assert!(share > 0.05, "{share}");
+}
+
+#[test]
+fn a_disturbance_that_stays_from_the_start_is_overcome_by_the_wrist_constraint() {
+    let (limb, placement) = (Limb::Right, Placement::Top);
+    // Forearm palm down and raised 20°, the wrist flexing and deviating; it starts deviated by
+    // 30°, so the hand is not in line with the forearm either. The object never leaves.
+    let poses: Vec<Pose> = (0..(40.0 / DT) as usize)
+        .map(|k| {
+            let t = k as f64 * DT;
+            pose(
+                30.0,
+                20.0,
+                50.0 * (0.8 * t).sin(),
+                30.0 * (0.5 * t).cos(),
+                90.0,
+            )
+        })
+        .collect();
+    let samples = with_hand_field(stream(limb, placement, &poses), START_DISTURBANCE_MG, |_| {
+        true
+    });
+    wrist_errors(limb, placement, &poses, &samples, |k, s, error| {
+        let t = k as f64 * DT;
+        if t < 1.0 {
+            assert!(!s.relative_heading_trusted(), "t = {t}");
+        }
+        // Within 15 s of informative motion the constraint has found the relative heading.
+        if t >= 15.0 {
+            assert!(s.relative_heading_trusted(), "t = {t}");
+            assert!(error < 3.0, "t = {t}: {error}°");
+        }
+    });
+}
+
+#[test]
+fn an_undisturbed_session_is_trusted_after_a_few_seconds_and_unchanged() {
+    let (limb, placement) = (Limb::Right, Placement::Top);
+    let poses = flexion_and_deviation_sweep();
+    let samples = stream(limb, placement, &poses);
+    let mut worst: f64 = 0.0;
+    wrist_errors(limb, placement, &poses, &samples, |k, s, error| {
+        worst = worst.max(error);
+        if k as f64 * DT >= 4.0 {
+            assert!(s.relative_heading_trusted(), "loop {k}");
+        }
+        assert!(
+            s.quality().relative_heading_held_share == 0.0,
+            "loop {k}: {:?}",
+            s.quality()
+        );
+    });
+    assert!(worst < 1.0, "{worst}°");
+}
