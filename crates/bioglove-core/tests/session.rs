@@ -957,11 +957,9 @@ fn a_start_in_a_disturbed_field_is_flagged_and_follows_the_field_once_it_is_cons
     let (limb, placement) = (Limb::Right, Placement::Top);
     // The flexion/deviation sweep, palm down; the object leaves at loop 300 (13.6 s).
     let poses = flexion_and_deviation_sweep();
-    let samples = with_hand_field(
-        stream(limb, placement, &poses),
-        START_DISTURBANCE_MG,
-        |k| k < 300,
-    );
+    let samples = with_hand_field(stream(limb, placement, &poses), START_DISTURBANCE_MG, |k| {
+        k < 300
+    });
     let mut unconfirmed_share = None;
     wrist_errors(limb, placement, &poses, &samples, |k, s, error| {
         // Nothing has shown the relative heading yet while the sweep holds still.
@@ -998,9 +996,11 @@ fn a_disturbance_that_stays_from_the_start_is_overcome_by_the_wrist_constraint()
             )
         })
         .collect();
-    let samples = with_hand_field(stream(limb, placement, &poses), START_DISTURBANCE_MG, |_| {
-        true
-    });
+    let samples = with_hand_field(
+        stream(limb, placement, &poses),
+        START_DISTURBANCE_MG,
+        |_| true,
+    );
     wrist_errors(limb, placement, &poses, &samples, |k, s, error| {
         let t = k as f64 * DT;
         if t < 1.0 {

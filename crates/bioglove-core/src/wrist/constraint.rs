@@ -361,10 +361,18 @@ impl RelativeHeadingGuard {
                 _ => u,
             });
         }
-        let measured = self.field_lp.map_or(magnetic, |v| v.y.atan2(v.x));
+        let tolerance = INNOVATION_TOLERANCE_DEG.to_radians();
+        // Where the filters' own relative heading agrees with the readings' it is the better
+        // measurement (their magnetometer corrections average over τ_mag); where it does not, a
+        // filter holds a heading the field no longer supports (it started in a disturbed field,
+        // or rejects a field that came back), and the readings' value counts.
+        let readings = self.field_lp.map(|v| v.y.atan2(v.x));
+        let measured = match readings {
+            Some(r) if wrap_rad(magnetic - r).abs() > tolerance => r,
+            _ => magnetic,
+        };
         // A consistent stretch: the fields agree closely and the value stays within the
         // tolerance of where the stretch began (a disturbance coming in slowly keeps moving it).
-        let tolerance = INNOVATION_TOLERANCE_DEG.to_radians();
         match self.stretch_start_rad {
             Some(start) if close && wrap_rad(measured - start).abs() <= tolerance => {
                 self.agree_s += dt;
