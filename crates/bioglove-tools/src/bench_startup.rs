@@ -460,7 +460,7 @@ mod tests {
             (lo.min(c.strength_mg), hi.max(c.strength_mg))
         });
         assert!(
-            lo >= 120.0 && lo < 200.0 && hi <= 480.0 && hi > 400.0,
+            (120.0..200.0).contains(&lo) && hi <= 480.0 && hi > 400.0,
             "{lo}…{hi}"
         );
         // Upward and downward fields both occur.
