@@ -38,8 +38,10 @@
 //!
 //! [`RelativeHeadingGuard`] keeps a value of x:
 //!
-//! - it follows the field (time constant [`FOLLOW_TAU_S`]) while that is consistent and within
-//!   [`INNOVATION_TOLERANCE_DEG`];
+//! - it follows the field (time constant [`FOLLOW_TAU_S`]) while that stays within
+//!   [`INNOVATION_TOLERANCE_DEG`] and both IMUs see the same strength and dip; "the field" is the
+//!   filters' own relative heading (`δ_hand − δ_arm`, smoothed by their magnetometer gains) where
+//!   it agrees with the readings' within that tolerance, the readings' where it does not;
 //! - otherwise the value is *held* (the gyros carry it), and the constraint corrects it: a
 //!   confident fit more than [`SEED_DISTANCE_DEG`] away replaces it, and wherever a pose sees the
 //!   heading a small step removes the remaining twist (time constant [`KINEMATIC_TAU_S`]);
