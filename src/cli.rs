@@ -58,6 +58,9 @@ enum BenchCommand {
     Broad(bioglove_tools::bench_broad::BenchBroadArgs),
     /// Wrist-angle accuracy of both angle methods on the simulator's scenarios.
     Sim(bioglove_tools::bench_sim::BenchSimArgs),
+    /// How fast the wrist's relative heading settles when the field at the hand is disturbed from
+    /// the first sample.
+    Startup(bioglove_tools::bench_startup::BenchStartupArgs),
     /// Evaluation table of the web platform: filter and render one page, p50/p99.
     Table(BenchTableArgs),
     /// REST API: evaluations with raw logs uploaded by concurrent clients, per second and p50/p99.
@@ -110,6 +113,9 @@ pub fn run() -> anyhow::Result<()> {
         Command::Bench {
             which: BenchCommand::Sim(args),
         } => bioglove_tools::bench_sim::run(&args),
+        Command::Bench {
+            which: BenchCommand::Startup(args),
+        } => bioglove_tools::bench_startup::run(&args),
         Command::Tune(args) => bioglove_tools::tune::run(&args),
         Command::Replay(args) => bioglove_tools::replay::run(&args),
         Command::Simulate(args) => bioglove_tools::simulate::run(&args),
