@@ -49,6 +49,12 @@
   }, true);
   document.addEventListener('DOMContentLoaded', function () {
     localise(document);
+    // Tells an evaluation page in another tab that this browser is signed in (again): one whose
+    // sign-in ended sends its outbox then (the storage event reaches the other tabs only).
+    var who = document.querySelector('form[data-outbox-user]');
+    if (who) {
+      try { localStorage.setItem('bioglove-signed-in', who.getAttribute('data-outbox-user') + ' ' + Date.now()); } catch (e) { /* storage off */ }
+    }
     // Report pages: "Print or save as PDF".
     document.querySelectorAll('[data-print]').forEach(function (b) {
       b.addEventListener('click', function () { window.print(); });

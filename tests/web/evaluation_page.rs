@@ -178,7 +178,7 @@ pub async fn start(c: &Client, patient: &str, limb: &str) {
 }
 
 /// The finish dialog's field values.
-async fn dialog_values(c: &Client) -> serde_json::Map<String, Value> {
+pub async fn dialog_values(c: &Client) -> serde_json::Map<String, Value> {
     let v = js(
         c,
         "const f = document.getElementById('finish-form'); const o = {}; \
@@ -189,7 +189,7 @@ async fn dialog_values(c: &Client) -> serde_json::Map<String, Value> {
 }
 
 /// The signed-in API client's view of the evaluations of `patient`.
-async fn server_evaluations(api: &mut TestClient, patient: &str) -> Vec<Value> {
+pub async fn server_evaluations(api: &mut TestClient, patient: &str) -> Vec<Value> {
     let r = api
         .get(&format!(
             "/api/v1/evaluations?patient={patient}&page_size=50"
@@ -206,7 +206,7 @@ async fn server_evaluations(api: &mut TestClient, patient: &str) -> Vec<Value> {
         .collect()
 }
 
-async fn server_raw_log_records(api: &mut TestClient, uuid: &str) -> usize {
+pub async fn server_raw_log_records(api: &mut TestClient, uuid: &str) -> usize {
     replay_server_raw_log(api, uuid, Limb::Right).await.0
 }
 
@@ -234,7 +234,7 @@ async fn replay_server_raw_log(
 }
 
 /// Waits until the server holds `n` evaluations of `patient`, each with its raw log.
-async fn wait_on_server(api: &mut TestClient, patient: &str, n: usize) -> Vec<Value> {
+pub async fn wait_on_server(api: &mut TestClient, patient: &str, n: usize) -> Vec<Value> {
     for _ in 0..150 {
         let items = server_evaluations(api, patient).await;
         if items.len() >= n && items.iter().all(|e| !e["raw_log"].is_null()) {

@@ -15,6 +15,7 @@ mod display;
 mod edge;
 mod evaluation_figures;
 mod evaluation_page;
+mod evaluation_sign_in_again;
 mod import_thesis;
 mod input;
 mod patient_history;

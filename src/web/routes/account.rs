@@ -4,7 +4,8 @@ use super::respond::actor;
 use super::see_other;
 use crate::db::audit::{self, Action, Actor};
 use crate::db::{sessions, tokens, users};
-use crate::web::auth::extractors::Signed;
+use crate::web::auth::csrf;
+use crate::web::auth::extractors::{MaybeUser, Sess, Signed};
 use crate::web::auth::{session, throttle};
 use crate::web::client_ip::ClientIp;
 use crate::web::context::Ctx;
@@ -16,7 +17,7 @@ use askama::Template;
 use axum::Router;
 use axum::extract::{Path, State};
 use axum::http::{HeaderValue, StatusCode, header};
-use axum::response::Response;
+use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use serde::Deserialize;
 
@@ -28,6 +29,34 @@ pub fn router() -> Router<AppState> {
             "/account/devices/{id}/revoke",
             post(revoke_device).get(|| async { see_other("/account/password") }),
         )
+        .route("/account/session", get(session_state))
+}
+
+/// `GET /account/session`: who this browser session is signed in as, and its CSRF token, for a
+/// page that outlived its session (the evaluation page's outbox after the absolute lifetime):
+/// once the user has signed in again elsewhere, the page takes the new session's token instead
+/// of reloading and losing what it shows. 401 while signed out. Same-origin scripts only can
+/// read it (no CORS), the same reach as the token already in every page.
+async fn session_state(
+    MaybeUser(user): MaybeUser,
+    Sess(session): Sess,
+) -> Result<Response, AppError> {
+    let body = match &user {
+        Some(u) => serde_json::json!({
+            "user_id": u.id,
+            "csrf_token": csrf::csrf_token(&session, true, None).await?,
+        }),
+        None => serde_json::json!({ "user_id": null }),
+    };
+    let status = if user.is_some() {
+        StatusCode::OK
+    } else {
+        StatusCode::UNAUTHORIZED
+    };
+    let mut r = (status, axum::Json(body)).into_response();
+    r.headers_mut()
+        .insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
+    Ok(r)
 }
 
 /// A signed-in device: an API token as listed on the account page.

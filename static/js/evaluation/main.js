@@ -4,7 +4,7 @@
 import init, * as wasm from '/pkg/glove_wasm.js';
 import * as outbox from '/static/js/outbox.js';
 import { BluetoothSource, SerialSource, BridgeSource, VirtualSource } from './sources.js';
-import { uploadEvaluation, Refused } from './upload.js';
+import { uploadEvaluation, refreshSession, Refused, SignedOut } from './upload.js';
 import { renderMeasures, Chart, HandView } from './views.js';
 
 const root = document.getElementById('evaluation');
@@ -379,21 +379,42 @@ function stopRecording() {
 // --- outbox and uploads -------------------------------------------------------------------
 
 let sending = false;
+/** The server answered that the sign-in has ended: nothing is sent until the user signs in again. */
+let signInNeeded = false;
+
+/** Shows or hides the "sign in again" notice; `other` explains a sign-in as someone else. */
+function askToSignIn(on, other) {
+  signInNeeded = on;
+  $('sign-in-again').hidden = !on;
+  $('sign-in-other').hidden = !other;
+  $('sign-in-other').textContent = other || '';
+}
 
 /** Sends every finished evaluation of this user; `byHand` also retries refused ones. */
 async function sendAll(byHand) {
   if (sending) { return; }
   sending = true;
   try {
+    if (signInNeeded) {
+      // Signed in again since (another tab)? Then this page takes the new session's token.
+      const now = await refreshSession(USER);
+      if (now === 'other-user') {
+        askToSignIn(true, 'This browser is now signed in as someone else. These evaluations belong to ' +
+          ($('sign-in-again').dataset.name || 'the user who recorded them') + ': sign out and sign in as them to send them.');
+      }
+      if (now !== 'signed-in') { return; }
+      askToSignIn(false);
+    }
     for (const e of await outbox.entriesOf(USER)) {
       if (e.state !== 'ready' || (e.refused && byHand !== true)) { continue; }
       try {
-        await uploadEvaluation(e.upload, await outbox.rawLogOf(e.id));
+        await uploadEvaluation(USER, e.upload, await outbox.rawLogOf(e.id));
         await outbox.removeEntry(e.id);
         pageStatus('Evaluation of ' + e.upload.patient_id + ' uploaded.', '');
       } catch (err) {
         await outbox.putEntry({ ...e, attempts: (e.attempts || 0) + 1, last_error: err.message, refused: err instanceof Refused });
-        if (!(err instanceof Refused)) { break; } // no network: the others would fail as well
+        if (err instanceof SignedOut) { askToSignIn(true); $('sign-in-link').focus(); }
+        if (!(err instanceof Refused)) { break; } // no network or no sign-in: the others would fail as well
       }
     }
   } catch (err) {
@@ -470,6 +491,10 @@ async function boot() {
   await refreshOutbox();
   if (interrupted.length) { offerResume(interrupted[interrupted.length - 1]); } else { showStart(); }
   window.addEventListener('online', () => sendAll());
+  // A sign-in in another tab (app.js notes each signed-in page view), or coming back to this tab.
+  window.addEventListener('storage', (e) => { if (e.key === 'bioglove-signed-in' && signInNeeded) { sendAll(); } });
+  window.addEventListener('focus', () => { if (signInNeeded) { sendAll(); } });
+  document.addEventListener('visibilitychange', () => { if (signInNeeded && document.visibilityState === 'visible') { sendAll(); } });
   setInterval(() => sendAll(), RETRY_MS);
   sendAll();
   root.dataset.ready = '1';

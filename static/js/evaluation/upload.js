@@ -10,8 +10,40 @@ export class Refused extends Error {}
 /** A failure that a retry may fix (no network, server busy or restarting). */
 export class Transient extends Error {}
 
+/** The sign-in has ended (signed out, or past the session's absolute lifetime): the user has to
+ *  sign in again before anything can be sent. */
+export class SignedOut extends Transient {}
+
+/** The server no longer takes the page's CSRF token (the session changed under the page). */
+class StaleToken extends Transient {}
+
 function csrfToken() {
   try { return JSON.parse(document.body.getAttribute('hx-headers') || '{}')['X-CSRF-Token'] || ''; } catch (e) { return ''; }
+}
+
+/** Puts `token` wherever the page carries its CSRF token (htmx headers, forms such as sign-out). */
+function useToken(token) {
+  document.body.setAttribute('hx-headers', JSON.stringify({ 'X-CSRF-Token': token }));
+  for (const input of document.querySelectorAll('input[type=hidden][name=csrf]')) { input.value = token; }
+}
+
+/**
+ * Asks the server who this browser is signed in as now, and takes the session's CSRF token:
+ * after a new sign-in (in another tab) the page's token is the old session's. Answers
+ * `'signed-in'` (token taken), `'signed-out'`, `'other-user'` (signed in, but not as `user`: the
+ * page's outbox belongs to `user`, so nothing is taken) or `'offline'`.
+ */
+export async function refreshSession(user) {
+  let r;
+  try {
+    r = await fetch('/account/session', { credentials: 'same-origin', cache: 'no-store' });
+  } catch (e) { return 'offline'; }
+  if (r.status === 401) { return 'signed-out'; }
+  if (!r.ok) { return 'offline'; }
+  const s = await r.json();
+  if (String(s.user_id) !== String(user)) { return 'other-user'; }
+  useToken(s.csrf_token);
+  return 'signed-in';
 }
 
 async function problemText(r) {
@@ -31,8 +63,8 @@ async function send(url, init) {
   }
   if (r.ok) { return r; }
   const text = await problemText(r);
-  if (r.status === 401) { throw new Transient('Signed out: sign in again and it will be sent. ' + text); }
-  if (r.status === 403 && /CSRF/i.test(text)) { throw new Transient('The page is out of date: reload it and it will be sent. ' + text); }
+  if (r.status === 401) { throw new SignedOut('Your sign-in has ended: sign in again and it will be sent.'); }
+  if (r.status === 403 && /CSRF/i.test(text)) { throw new StaleToken('The page is out of date: reload it and it will be sent. ' + text); }
   if (r.status >= 500 || r.status === 408 || r.status === 429) { throw new Transient('The server could not take it now (' + text + '); it will try again.'); }
   throw new Refused(text);
 }
@@ -49,8 +81,21 @@ function base64(bytes) {
   return btoa(s);
 }
 
-/** Uploads `upload` (an EvaluationUpload) and its raw log `log` (Uint8Array). */
-export async function uploadEvaluation(upload, log) {
+/** Uploads `upload` (an EvaluationUpload) of `user` and its raw log `log` (Uint8Array); with a
+ *  stale CSRF token it takes the session's current one and tries once more. */
+export async function uploadEvaluation(user, upload, log) {
+  try {
+    await uploadOnce(upload, log);
+  } catch (err) {
+    if (!(err instanceof StaleToken)) { throw err; }
+    const now = await refreshSession(user);
+    if (now === 'signed-out') { throw new SignedOut('Your sign-in has ended: sign in again and it will be sent.'); }
+    if (now !== 'signed-in') { throw err; }
+    await uploadOnce(upload, log);
+  }
+}
+
+async function uploadOnce(upload, log) {
   const csrf = csrfToken();
   await send('/api/v1/evaluations', {
     method: 'POST',

@@ -7,7 +7,9 @@ use crate::web::assets;
 use crate::web::auth::extractors::Signed;
 use crate::web::context::Ctx;
 use crate::web::error::{AppError, render};
+use crate::web::state::AppState;
 use askama::Template;
+use axum::extract::State;
 use axum::response::Response;
 
 /// The evaluation page.
@@ -28,6 +30,8 @@ pub struct NewEvaluationPage {
     pub pairs: Vec<PairCard>,
     /// The finish dialog's maxima: (API field name, label, largest value).
     pub fields: Vec<(&'static str, String, &'static str)>,
+    /// How long a sign-in lasts, hours (the page says so when it has ended).
+    pub session_max_hours: i64,
 }
 
 #[derive(Clone, Copy)]
@@ -64,7 +68,11 @@ const PAIRS: [PairCard; 3] = [
 
 /// `GET /evaluations/new`. Only users of an institution record evaluations (the upload is
 /// filed under it).
-pub async fn page(ctx: Ctx, Signed(me): Signed) -> Result<Response, AppError> {
+pub async fn page(
+    State(state): State<AppState>,
+    ctx: Ctx,
+    Signed(me): Signed,
+) -> Result<Response, AppError> {
     if me.institution_id.is_none() {
         return Err(AppError::Forbidden);
     }
@@ -85,5 +93,6 @@ pub async fn page(ctx: Ctx, Signed(me): Signed) -> Result<Response, AppError> {
                 (m.field(), format!("{} ({unit})", m.label()), max)
             })
             .collect(),
+        session_max_hours: state.settings.session_max_hours,
     }))
 }
