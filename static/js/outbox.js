@@ -57,6 +57,20 @@ export async function putEntry(entry) {
   await done(tx);
 }
 
+/** Sets `fields` on the entry `id` in one transaction (a concurrent `appendChunk` keeps its
+ *  count); the entry as stored now. */
+export async function patchEntry(id, fields) {
+  const db = await open();
+  const tx = db.transaction('entries', 'readwrite');
+  const entries = tx.objectStore('entries');
+  const entry = await request(entries.get(id));
+  if (!entry) { tx.abort(); throw new Error('outbox entry ' + id + ' is gone'); }
+  Object.assign(entry, fields, { updated_ms: Date.now() });
+  entries.put(entry);
+  await done(tx);
+  return entry;
+}
+
 /** The entry `id`, or undefined. */
 export async function getEntry(id) {
   const db = await open();

@@ -14,6 +14,7 @@ mod csrf;
 mod display;
 mod edge;
 mod evaluation_figures;
+mod evaluation_dbs;
 mod evaluation_page;
 mod evaluation_sign_in_again;
 mod import_thesis;

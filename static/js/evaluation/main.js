@@ -15,6 +15,12 @@ const $ = (id) => document.getElementById(id);
 const FLUSH_MS = 250;
 /** How often finished evaluations are retried while some wait, ms. */
 const RETRY_MS = 30000;
+/** The continue dialog's stimulation setting: (input name, wire field, kind). */
+const DBS_FIELDS = [
+  ['dbs.side', 'side', 'choice'], ['dbs.electrode_track', 'electrode_track', 'text'], ['dbs.depth_mm', 'depth_mm', 'number'],
+  ['dbs.contact', 'contact', 'integer'], ['dbs.amplitude_ma', 'amplitude_ma', 'number'], ['dbs.pulse_width_us', 'pulse_width_us', 'number'],
+  ['dbs.frequency_hz', 'frequency_hz', 'number'],
+];
 const FIELDS = ['max_flexion', 'max_extension', 'max_pronation', 'max_supination', 'max_radial_deviation', 'max_ulnar_deviation', 'max_rigidity_improvement'];
 
 let ids = null;
@@ -299,9 +305,53 @@ $('finish').addEventListener('click', async () => {
   f.elements.methodology.value = d.methodology;
   f.elements.patient_id.value = d.patient_id;
   f.elements.notes.value = current.notes || '';
+  // The last trial's setting (kept with the recording, so a reload keeps it too).
+  const dbs = current.entry.dbs || { on: false, values: {}, sessions: {} };
+  f.elements.dbs_on.checked = dbs.on;
+  for (const [name, key] of DBS_FIELDS) { f.elements[name].value = dbs.values[key] == null ? '' : String(dbs.values[key]); f.elements[name].removeAttribute('aria-invalid'); }
+  showDbs();
   $('finish-errors').textContent = '';
   $('finish-dialog').showModal();
 });
+
+function showDbs() {
+  const f = $('finish-form');
+  $('dbs-fields').hidden = !f.elements.dbs_on.checked;
+  const dbs = current && current.entry.dbs;
+  const side = f.elements['dbs.side'].value;
+  const uuid = dbs && dbs.sessions && dbs.sessions[side];
+  $('dbs-session-text').textContent = uuid ? ' (session ' + uuid.slice(0, 8) + '…)' : '';
+}
+$('f-dbs-on').addEventListener('change', showDbs);
+$('f-dbs-side').addEventListener('change', showDbs);
+
+/** The stimulation setting from the dialog (added to `d`), its problems added to `errors`; the
+ *  values and the side's session for the next trial, or null when it is no trial. */
+function formDbs(d, errors) {
+  const f = $('finish-form');
+  const kept = current.entry.dbs || { on: false, values: {}, sessions: {} };
+  const values = {};
+  for (const [name, key] of DBS_FIELDS) { values[key] = f.elements[name].value.trim(); }
+  const on = f.elements.dbs_on.checked;
+  if (!on) { delete d.dbs; return { on, values, sessions: kept.sessions }; }
+  const trial = {};
+  for (const [name, key, kind] of DBS_FIELDS) {
+    const text = values[key];
+    if (kind === 'choice' || kind === 'text') {
+      trial[key] = text;
+      if (text === '') { errors.push({ field: name, message: kind === 'choice' ? 'must be chosen' : 'is required' }); }
+      continue;
+    }
+    trial[key] = Number(text);
+    if (text === '' || !isFinite(trial[key])) { errors.push({ field: name, message: 'must be a number' }); } else if (kind === 'integer' && !Number.isInteger(trial[key])) { errors.push({ field: name, message: 'must be a whole number' }); }
+  }
+  // One session per recording and side: a surgery keeps its UUID from trial to trial.
+  const sessions = { ...kept.sessions };
+  if (trial.side && !sessions[trial.side]) { sessions[trial.side] = newUuid(); }
+  trial.session_uuid = sessions[trial.side] || newUuid();
+  d.dbs = trial;
+  return { on, values, sessions };
+}
 
 /** The upload from the dialog, or null (with the errors shown) when the server would refuse it. */
 function formUpload() {
@@ -317,8 +367,9 @@ function formUpload() {
   d.patient_id = f.elements.patient_id.value;
   const notes = f.elements.notes.value;
   if (notes.trim()) { d.notes = notes; } else { delete d.notes; }
+  const dbs = formDbs(d, errors);
   if (!errors.length) { errors.push(...JSON.parse(wasm.upload_errors(JSON.stringify(d)))); }
-  for (const el of f.querySelectorAll('input, textarea')) { el.removeAttribute('aria-invalid'); }
+  for (const el of f.querySelectorAll('input, textarea, select')) { el.removeAttribute('aria-invalid'); }
   if (errors.length) {
     for (const e of errors) { if (f.elements[e.field]) { f.elements[e.field].setAttribute('aria-invalid', 'true'); } }
     $('finish-errors').textContent = errors.map((e) => labelOf(e.field) + ' ' + e.message).join('. ') + '.';
@@ -327,7 +378,17 @@ function formUpload() {
     return null;
   }
   current.notes = notes;
+  current.dbsKept = dbs;
   return d;
+}
+
+/** Keeps the dialog's stimulation setting with the recording (after the appends queued so far). */
+function keepDbs() {
+  const c = current;
+  c.flushing = c.flushing.then(async () => {
+    try { c.entry = await outbox.patchEntry(c.entry.id, { dbs: c.dbsKept }); } catch (err) { c.entry.dbs = c.dbsKept; }
+  });
+  return c.flushing;
 }
 
 function labelOf(field) {
@@ -345,6 +406,7 @@ $('finish-continue').addEventListener('click', async () => {
   await flush();
   const e = current.entry;
   await outbox.copyAs(e.id, { id: up.uuid, user: USER, state: 'ready', start: e.start, started_unix_ms: e.started_unix_ms, upload: up });
+  await keepDbs();
   $('finish-dialog').close();
   connStatus('Saved; measuring goes on.', 'ok');
   await refreshOutbox();
