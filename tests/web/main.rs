@@ -20,6 +20,7 @@ mod evaluation_sign_in_again;
 mod import_thesis;
 mod input;
 mod patient_history;
+mod preferences_page;
 mod records_export;
 mod reports;
 mod research_export;

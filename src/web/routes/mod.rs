@@ -8,6 +8,7 @@ pub mod download;
 pub mod evaluations;
 pub mod paging;
 pub mod patients;
+pub mod preferences;
 pub mod reports;
 pub mod respond;
 pub mod throttling;
@@ -27,6 +28,7 @@ pub fn router() -> Router<AppState> {
         .route("/health", get(|| async { "ok" }))
         .merge(auth::router())
         .merge(account::router())
+        .merge(preferences::router())
         .merge(evaluations::router())
         .merge(admin::router())
         .merge(patients::router())
