@@ -148,6 +148,18 @@ pub fn upload_errors(json: &str) -> Vec<FieldError> {
     }
 }
 
+/// A button pressed during a recording, kept beside the raw log (which holds only samples) so
+/// that a resumed evaluation comes back with its modes and neutral pose: after `at_sample`
+/// samples, `button` (a [`Pair`] name, or `neutral` for "Set neutral") was pressed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Press {
+    /// The samples taken before the press ([`Recorder::samples`]).
+    pub at_sample: u64,
+    /// `flexion_extension`, `pronation_supination`, `radial_ulnar`, `rigidity` or `neutral`.
+    pub button: String,
+}
+
 /// An evaluation being recorded.
 pub struct Recorder {
     start: Start,
@@ -207,7 +219,25 @@ impl Recorder {
         started_unix_ms: i64,
         raw_log: &[u8],
     ) -> Result<(Recorder, usize), String> {
+        Recorder::resume_with_presses(start, started_unix_ms, raw_log, &[])
+    }
+
+    /// [`Recorder::resume`], pressing `presses` again where they were pressed, so the buttons'
+    /// modes and the neutral pose come back too. A press after the last record kept (the raw
+    /// log reaches the outbox a little later than the press) is applied at the end.
+    pub fn resume_with_presses(
+        start: Start,
+        started_unix_ms: i64,
+        raw_log: &[u8],
+        presses: &[Press],
+    ) -> Result<(Recorder, usize), String> {
         let mut rec = Recorder::new(start, started_unix_ms)?;
+        let mut presses = presses.iter().peekable();
+        let mut press_due = |rec: &mut Recorder| {
+            while let Some(p) = presses.next_if(|p| p.at_sample <= rec.samples()) {
+                rec.press(&p.button);
+            }
+        };
         let limits = ParseLimits {
             max_bytes: raw_log.len().max(ParseLimits::DEFAULT.max_bytes),
             ..ParseLimits::DEFAULT
@@ -216,11 +246,32 @@ impl Recorder {
         let mut n = 0;
         for record in reader {
             let record = record.map_err(|e| format!("raw log record {}: {e}", n + 1))?;
+            press_due(&mut rec);
             rec.note_gyro(record.sample.imu, record.sample.gyro_dps);
             rec.session.push(&record.sample);
             n += 1;
         }
+        press_due(&mut rec);
+        for p in presses {
+            rec.press(&p.button);
+        }
         Ok((rec, n))
+    }
+
+    /// Samples taken so far (both IMUs), the clock of [`Press::at_sample`].
+    pub fn samples(&self) -> u64 {
+        let s = self.session.stats();
+        s.hand_samples + s.arm_samples
+    }
+
+    /// Presses `button` again while resuming; one that did nothing then (an unknown name, a
+    /// neutral without an orientation yet) does nothing now.
+    fn press(&mut self, button: &str) {
+        if button == "neutral" {
+            let _ = self.set_neutral();
+        } else if let Ok(pair) = parse_pair(button) {
+            self.toggle(pair);
+        }
     }
 
     /// Feeds bytes received at `t_s` (seconds since the start); returns the frames decoded.
@@ -450,6 +501,64 @@ mod tests {
         assert_eq!(a.stats.pairs, b.stats.pairs);
         assert!((a.maxima.flexion_deg - b.maxima.flexion_deg).abs() < 0.5);
         assert!((a.maxima.extension_deg - b.maxima.extension_deg).abs() < 0.5);
+    }
+
+    #[test]
+    fn a_resumed_recording_has_its_buttons_and_neutral_pose_back() {
+        let sim = simulate(
+            &Scenario::by_name("flexion_palm_down").unwrap(),
+            &SimConfig::ideal(3),
+        )
+        .unwrap();
+        let mut rec = Recorder::new(start(), 1_765_000_000_000).unwrap();
+        let mut presses = Vec::new();
+        let half = sim.notifications.len() / 2;
+        for (i, n) in sim.notifications.iter().enumerate() {
+            rec.push(&n.bytes, n.receive_t_s);
+            if i == half {
+                // Flexed: a neutral here moves every later angle.
+                rec.set_neutral().unwrap();
+                presses.push(Press {
+                    at_sample: rec.samples(),
+                    button: "neutral".into(),
+                });
+                rec.toggle(Pair::FlexionExtension);
+                presses.push(Press {
+                    at_sample: rec.samples(),
+                    button: "flexion_extension".into(),
+                });
+            }
+        }
+        // One press the kept log had not reached yet.
+        rec.toggle(Pair::RadialUlnar);
+        presses.push(Press {
+            at_sample: rec.samples() + 10,
+            button: "radial_ulnar".into(),
+        });
+        let (back, _) =
+            Recorder::resume_with_presses(start(), 1_765_000_000_000, rec.raw_log(), &presses)
+                .unwrap();
+        let (a, b) = (rec.view(), back.view());
+        assert_eq!(b.live.flexion_extension.mode, PairMode::Maximum);
+        assert_eq!(b.live.radial_ulnar.mode, PairMode::Maximum);
+        assert_eq!(b.live.pronation_supination.mode, PairMode::Live);
+        // The largest difference of the three angles, degrees.
+        let apart = |x: &View, y: &View| {
+            let (p, q) = (x.live.angles.unwrap(), y.live.angles.unwrap());
+            [
+                p.flexion_extension_deg - q.flexion_extension_deg,
+                p.radial_ulnar_deg - q.radial_ulnar_deg,
+                p.pronation_supination_deg - q.pronation_supination_deg,
+            ]
+            .into_iter()
+            .fold(0.0_f64, |m, d| m.max(d.abs()))
+        };
+        assert!(apart(&a, &b) < 0.5, "{:?} {:?}", a.live.angles, b.live.angles);
+        assert!((a.maxima.flexion_deg - b.maxima.flexion_deg).abs() < 0.5);
+        // Without the presses the pose reads differently: the neutral is what restores it.
+        let (plain, _) = Recorder::resume(start(), 1_765_000_000_000, rec.raw_log()).unwrap();
+        assert!(apart(&a, &plain.view()) > 5.0);
+        assert_eq!(plain.view().live.flexion_extension.mode, PairMode::Live);
     }
 
     #[test]
