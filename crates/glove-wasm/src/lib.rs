@@ -45,15 +45,29 @@ impl Evaluation {
         Ok(Evaluation { rec })
     }
 
-    /// Rebuilds an interrupted evaluation from its raw log so far.
+    /// Rebuilds an interrupted evaluation from its raw log so far and the buttons pressed
+    /// (`presses_json`: `[{"at_sample", "button"}]`, see [`recorder::Press`]).
     pub fn resume(
         start_json: &str,
         started_unix_ms: f64,
         raw_log: &[u8],
+        presses_json: &str,
     ) -> Result<Evaluation, JsError> {
-        let (rec, _) = Recorder::resume(start_of(start_json)?, started_unix_ms as i64, raw_log)
-            .map_err(js_err)?;
+        let presses: Vec<recorder::Press> =
+            serde_json::from_str(presses_json).map_err(|e| js_err(format!("presses: {e}")))?;
+        let (rec, _) = Recorder::resume_with_presses(
+            start_of(start_json)?,
+            started_unix_ms as i64,
+            raw_log,
+            &presses,
+        )
+        .map_err(js_err)?;
         Ok(Evaluation { rec })
+    }
+
+    /// Samples taken so far: when a button is pressed, the page keeps it with this count.
+    pub fn samples(&self) -> f64 {
+        self.rec.samples() as f64
     }
 
     /// Bytes from the glove, received `t_s` seconds after the start; returns the frames decoded.

@@ -29,7 +29,7 @@ fn the_virtual_glove_feeds_an_evaluation() {
     // Resumed from its raw log, it has the same maxima.
     let log = ev.raw_log_since(0);
     assert_eq!(log.len(), ev.raw_log_len());
-    let back = Evaluation::resume(START, 1_765_000_000_000.0, &log).unwrap();
+    let back = Evaluation::resume(START, 1_765_000_000_000.0, &log, "[]").unwrap();
     let again: serde_json::Value = serde_json::from_str(&back.view()).unwrap();
     let f2 = again["maxima"]["flexion_deg"].as_f64().unwrap();
     assert!((flexion - f2).abs() < 0.5, "{flexion} vs {f2}");

@@ -124,8 +124,9 @@ async function resume(entry) {
   const log = await outbox.rawLogOf(entry.id);
   let ev;
   try {
-    ev = log.length ? wasm.Evaluation.resume(JSON.stringify(entry.start), entry.started_unix_ms, log)
+    ev = log.length ? wasm.Evaluation.resume(JSON.stringify(entry.start), entry.started_unix_ms, log, JSON.stringify(entry.presses || []))
       : new wasm.Evaluation(JSON.stringify(entry.start), entry.started_unix_ms);
+    if (!log.length) { for (const p of entry.presses || []) { if (p.button !== 'neutral') { ev.toggle(p.button); } } }
   } catch (err) {
     pageStatus('The interrupted recording could not be read back (' + (err.message || err) + '); it stays in the outbox.', 'error');
     showStart();
@@ -229,9 +230,25 @@ $('disconnect').addEventListener('click', () => {
   connStatus('Disconnected. The recording is kept; connect again to go on.', 'info');
 });
 
+/** Keeps a button press with the recording (the raw log holds only samples), so a resumed
+ *  evaluation gets its modes and neutral pose back; queued after the appends so far. */
+function keepPress(button) {
+  const c = current;
+  const press = { at_sample: c.ev.samples(), button };
+  c.flushing = c.flushing.then(async () => {
+    try {
+      const kept = (await outbox.getEntry(c.entry.id)) || c.entry;
+      c.entry = await outbox.patchEntry(c.entry.id, { presses: [...(kept.presses || []), press] });
+    } catch (err) {
+      pageStatus('Could not keep the button press in this browser: ' + err.message + '.', 'error');
+    }
+  });
+}
+
 document.querySelectorAll('[data-toggle]').forEach((b) => b.addEventListener('click', () => {
   if (!current) { return; }
   current.ev.toggle(b.dataset.toggle);
+  keepPress(b.dataset.toggle);
   draw();
 }));
 
@@ -239,6 +256,7 @@ $('set-neutral').addEventListener('click', () => {
   if (!current) { return; }
   try {
     current.ev.set_neutral();
+    keepPress('neutral');
     connStatus('Neutral set: forearm thumb-up and the wrist straight read 0° now.', 'ok');
   } catch (err) {
     connStatus('No orientation yet: connect the glove first.', 'warn');
