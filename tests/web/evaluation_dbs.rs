@@ -54,7 +54,10 @@ async fn two_trials_of_one_surgery(app: &TestApp) {
     );
     let side = c.find(Locator::Id("f-dbs-side")).await.unwrap();
     side.send_keys("L").await.unwrap();
-    assert_eq!(js(&c, "return document.getElementById('f-dbs-side').value").await, "left");
+    assert_eq!(
+        js(&c, "return document.getElementById('f-dbs-side').value").await,
+        "left"
+    );
     type_into(&c, "dbs.electrode_track", "central").await;
     type_into(&c, "dbs.depth_mm", "-1.5").await;
     type_into(&c, "dbs.contact", "2").await;
@@ -70,7 +73,10 @@ async fn two_trials_of_one_surgery(app: &TestApp) {
         .text()
         .await
         .unwrap();
-    assert!(errors.contains("Amplitude (mA) must be a number"), "{errors}");
+    assert!(
+        errors.contains("Amplitude (mA) must be a number"),
+        "{errors}"
+    );
     assert_eq!(
         js(&c, "return document.activeElement.id").await,
         "f-dbs-amplitude",
@@ -88,7 +94,12 @@ async fn two_trials_of_one_surgery(app: &TestApp) {
     // Enter in a field leaves the dialog open (it has no submit button); the button saves.
     click_button(&c, "Save & continue").await;
     assert!(
-        wait_for(&c, "return !document.getElementById('finish-dialog').open", 5).await,
+        wait_for(
+            &c,
+            "return !document.getElementById('finish-dialog').open",
+            5
+        )
+        .await,
         "saved"
     );
     let first = wait_on_server(&mut api, "DBS-001", 1).await;
@@ -112,7 +123,14 @@ async fn two_trials_of_one_surgery(app: &TestApp) {
     type_into(&c, "dbs.amplitude_ma", "3").await;
     type_into(&c, "max_rigidity_improvement", "45").await;
     click_button(&c, "Save & continue").await;
-    assert!(wait_for(&c, "return !document.getElementById('finish-dialog').open", 5).await);
+    assert!(
+        wait_for(
+            &c,
+            "return !document.getElementById('finish-dialog').open",
+            5
+        )
+        .await
+    );
 
     let items = wait_on_server(&mut api, "DBS-001", 2).await;
     assert_eq!(items.len(), 2);
@@ -174,8 +192,14 @@ async fn two_trials_of_one_surgery(app: &TestApp) {
     assert_eq!(rows.len(), 2, "{rows:?}");
     // Rank, improvement, track, depth, contact, amplitude, pulse width, frequency.
     assert!(rows[0][0].contains("best"), "{rows:?}");
-    assert_eq!(&rows[0][1..8], ["45.0", "central", "-1.5", "2", "3.0", "60", "130"]);
-    assert_eq!(&rows[1][1..8], ["20.0", "central", "-1.5", "2", "1.5", "60", "130"]);
+    assert_eq!(
+        &rows[0][1..8],
+        ["45.0", "central", "-1.5", "2", "3.0", "60", "130"]
+    );
+    assert_eq!(
+        &rows[1][1..8],
+        ["20.0", "central", "-1.5", "2", "1.5", "60", "130"]
+    );
     let best = c
         .find(Locator::Id("best-setting"))
         .await

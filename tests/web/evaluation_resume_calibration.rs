@@ -56,7 +56,10 @@ async fn a_reload_keeps_modes_and_neutral(app: &TestApp) {
         .click()
         .await
         .unwrap();
-    let frames = js(&c, "return window.bioglove.probe.frames").await.as_u64().unwrap();
+    let frames = js(&c, "return window.bioglove.probe.frames")
+        .await
+        .as_u64()
+        .unwrap();
     assert!(
         wait_for(
             &c,
@@ -89,7 +92,10 @@ async fn a_reload_keeps_modes_and_neutral(app: &TestApp) {
     click_button(&c, "Resume").await;
     assert!(wait_for(&c, "return !document.getElementById('record').hidden", 5).await);
     let after = state(&c).await;
-    assert_eq!(after["modes"], before["modes"], "the buttons come back as they were");
+    assert_eq!(
+        after["modes"], before["modes"],
+        "the buttons come back as they were"
+    );
     let toggle = c
         .find(Locator::Css("button[data-toggle=flexion_extension]"))
         .await
@@ -111,7 +117,12 @@ async fn a_reload_keeps_modes_and_neutral(app: &TestApp) {
         before["angles"],
         after["angles"]
     );
-    let maxima = ["flexion_deg", "extension_deg", "pronation_deg", "supination_deg"];
+    let maxima = [
+        "flexion_deg",
+        "extension_deg",
+        "pronation_deg",
+        "supination_deg",
+    ];
     assert!(largest_difference(&before["maxima"], &after["maxima"], &maxima) < 0.5);
     shot(&c, "eval-9-resumed-modes").await;
     browser.close().await;
@@ -168,11 +179,18 @@ async fn calibration_succeeds_and_times_out(app: &TestApp) {
     sign_in(&c, "a1").await;
     open_page(&c).await;
     start(&c, "CAL-001", "right").await;
-    let ids = json!({"tx": ble::TX_CHARACTERISTIC_UUID, "rx": ble::RX_CHARACTERISTIC_UUID})
-        .to_string();
+    let ids =
+        json!({"tx": ble::TX_CHARACTERISTIC_UUID, "rx": ble::RX_CHARACTERISTIC_UUID}).to_string();
     c.execute(FAKE_CAL_BLE, vec![json!(ids)]).await.unwrap();
     click_button(&c, "Connect glove").await;
-    assert!(wait_for(&c, "return !document.getElementById('disconnect').disabled", 10).await);
+    assert!(
+        wait_for(
+            &c,
+            "return !document.getElementById('disconnect').disabled",
+            10
+        )
+        .await
+    );
 
     // Answered: the three stages in turn, then done.
     click_button(&c, "Calibrate").await;
@@ -186,9 +204,17 @@ async fn calibration_succeeds_and_times_out(app: &TestApp) {
         )
         .await
     );
-    if !js(&c, "return window.fakeGlove.sent.includes('ACK2')").await.as_bool().unwrap() {
+    if !js(&c, "return window.fakeGlove.sent.includes('ACK2')")
+        .await
+        .as_bool()
+        .unwrap()
+    {
         assert_eq!(current_stage(&c).await, "hand");
-        let status = js(&c, "return document.getElementById('cal-status').textContent").await;
+        let status = js(
+            &c,
+            "return document.getElementById('cal-status').textContent",
+        )
+        .await;
         assert!(
             status.as_str().unwrap().contains("s left in this stage"),
             "{status}"
@@ -215,7 +241,11 @@ async fn calibration_succeeds_and_times_out(app: &TestApp) {
     shot(&c, "eval-9-calibration-done").await;
 
     // Never answered: `cal` is repeated every second, ten times, then the failure is shown.
-    js(&c, "window.fakeGlove.answer = false; window.fakeGlove.written = ''; return true;").await;
+    js(
+        &c,
+        "window.fakeGlove.answer = false; window.fakeGlove.written = ''; return true;",
+    )
+    .await;
     click_button(&c, "Calibrate").await;
     assert!(
         wait_for(
@@ -235,7 +265,11 @@ async fn calibration_succeeds_and_times_out(app: &TestApp) {
         )
         .await
     );
-    let status = js(&c, "return document.getElementById('cal-status').textContent").await;
+    let status = js(
+        &c,
+        "return document.getElementById('cal-status').textContent",
+    )
+    .await;
     assert!(
         status
             .as_str()

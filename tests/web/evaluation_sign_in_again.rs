@@ -5,11 +5,11 @@
 
 use crate::chrome::{Browser, assert_accessible, shot, sign_in};
 use crate::common::*;
-use crate::on_both_engines;
 use crate::evaluation_page::{
     click_button, js, open_page, server_evaluations, server_raw_log_records, start, wait_for,
     wait_on_server,
 };
+use crate::on_both_engines;
 use bioglove::db::Db;
 use bioglove::web::startup::SESSION_COOKIE;
 use fantoccini::Locator;
@@ -53,13 +53,29 @@ async fn the_outbox_survives_the_end_of_the_sign_in(app: &TestApp) {
     // The sign-in ends while the clinician measures (12 h is the default lifetime).
     let cookie = c.get_named_cookie(SESSION_COOKIE).await.unwrap();
     signed_in_hours_ago(&app.db, cookie.value(), 13).await;
-    let old_token = js(&c, "return document.querySelector('input[name=csrf]').value").await;
+    let old_token = js(
+        &c,
+        "return document.querySelector('input[name=csrf]').value",
+    )
+    .await;
 
     click_button(&c, "Finish").await;
-    assert!(wait_for(&c, "return document.getElementById('finish-dialog').open", 5).await);
+    assert!(
+        wait_for(
+            &c,
+            "return document.getElementById('finish-dialog').open",
+            5
+        )
+        .await
+    );
     click_button(&c, "Save & finish").await;
     assert!(
-        wait_for(&c, "return !document.getElementById('sign-in-again').hidden", 10).await,
+        wait_for(
+            &c,
+            "return !document.getElementById('sign-in-again').hidden",
+            10
+        )
+        .await,
         "the page asks to sign in again"
     );
     let notice = c
@@ -74,7 +90,10 @@ async fn the_outbox_survives_the_end_of_the_sign_in(app: &TestApp) {
         "{notice}"
     );
     let link = c.find(Locator::Id("sign-in-link")).await.unwrap();
-    assert_eq!(link.attr("href").await.unwrap().as_deref(), Some("/sign-in"));
+    assert_eq!(
+        link.attr("href").await.unwrap().as_deref(),
+        Some("/sign-in")
+    );
     assert_eq!(
         js(&c, "return document.activeElement.id").await,
         "sign-in-link",
@@ -98,9 +117,20 @@ async fn the_outbox_survives_the_end_of_the_sign_in(app: &TestApp) {
     shot(&c, "eval-12-sign-in-again").await;
 
     // The periodic retry changes nothing while signed out.
-    js(&c, "window.dispatchEvent(new Event('online')); return true;").await;
+    js(
+        &c,
+        "window.dispatchEvent(new Event('online')); return true;",
+    )
+    .await;
     tokio::time::sleep(std::time::Duration::from_millis(500)).await;
-    assert!(js(&c, "return !document.getElementById('sign-in-again').hidden").await == true);
+    assert!(
+        js(
+            &c,
+            "return !document.getElementById('sign-in-again').hidden"
+        )
+        .await
+            == true
+    );
 
     // Sign in again in another tab, as the notice says; the first tab is left alone.
     let first = c.window().await.unwrap();
@@ -118,12 +148,21 @@ async fn the_outbox_survives_the_end_of_the_sign_in(app: &TestApp) {
     c.close_window().await.unwrap();
     c.switch_to_window(first).await.unwrap();
     assert!(
-        wait_for(&c, "return !document.getElementById('outbox-empty').hidden", 10).await,
+        wait_for(
+            &c,
+            "return !document.getElementById('outbox-empty').hidden",
+            10
+        )
+        .await,
         "the outbox is empty"
     );
     assert!(js(&c, "return document.getElementById('sign-in-again').hidden").await == true);
     // The page took the new session's token: its forms work without a reload.
-    let new_token = js(&c, "return document.querySelector('input[name=csrf]').value").await;
+    let new_token = js(
+        &c,
+        "return document.querySelector('input[name=csrf]').value",
+    )
+    .await;
     assert_ne!(new_token, old_token);
     click_button(&c, "Sign out").await;
     c.wait()

@@ -45,7 +45,14 @@ async fn flexion_bar(c: &Client, base: &str, patient: &str) -> (f64, f64, f64) {
     click_button(c, "Finish").await;
     assert!(wait_for(c, "return document.getElementById('finish-dialog').open", 5).await);
     click_button(c, "Save & finish").await;
-    assert!(wait_for(c, "return !document.getElementById('outbox-empty').hidden", 20).await);
+    assert!(
+        wait_for(
+            c,
+            "return !document.getElementById('outbox-empty').hidden",
+            20
+        )
+        .await
+    );
     v
 }
 
@@ -72,7 +79,13 @@ async fn preferences_set_the_evaluation_pages_targets(app: &TestApp) {
     flexion.clear().await.unwrap();
     flexion.send_keys("40").await.unwrap();
     click_button(&c, "Save targets").await;
-    let flash = c.find(Locator::Css(".flash")).await.unwrap().text().await.unwrap();
+    let flash = c
+        .find(Locator::Css(".flash"))
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
     assert!(flash.contains("Targets saved"), "{flash}");
     assert_eq!(
         c.find(Locator::Id("target-flexion"))
@@ -103,7 +116,13 @@ async fn preferences_set_the_evaluation_pages_targets(app: &TestApp) {
         .await
         .unwrap();
     click_button(&c, "Restore defaults").await;
-    let flash = c.find(Locator::Css(".flash")).await.unwrap().text().await.unwrap();
+    let flash = c
+        .find(Locator::Css(".flash"))
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
     assert!(flash.contains("Default targets restored"), "{flash}");
     assert_eq!(
         c.find(Locator::Id("target-flexion"))
@@ -149,14 +168,19 @@ async fn preferences_form_refuses_bad_targets(app: &TestApp) {
         .await
         .assert_redirect("/account/preferences");
     let page = c.get("/account/preferences").await;
-    assert!(page.body.contains("Targets saved"), "{}", head(&page.body, 2000));
+    assert!(
+        page.body.contains("Targets saved"),
+        "{}",
+        head(&page.body, 2000)
+    );
     assert!(page.body.contains(r#"name="flexion" type="number""#));
     assert!(page.body.contains(r#"value="55.5""#));
     for bad in ["abc", "0", "-5", "181", "NaN", "inf", ""] {
         let r = c.post("/account/preferences", &fields(bad)).await;
         assert_eq!(r.status, 422, "{bad:?} refused");
         assert!(
-            r.body.contains("Flexion: enter a target of more than 0 and at most 180°."),
+            r.body
+                .contains("Flexion: enter a target of more than 0 and at most 180°."),
             "{bad:?}: {}",
             head(&r.body, 3000)
         );
@@ -167,9 +191,7 @@ async fn preferences_form_refuses_bad_targets(app: &TestApp) {
         assert_eq!(t["extension"], 60.0);
     }
     // A missing field is refused the same way.
-    let r = c
-        .post("/account/preferences", &[("flexion", "50")])
-        .await;
+    let r = c.post("/account/preferences", &[("flexion", "50")]).await;
     assert_eq!(r.status, 422);
     assert!(r.body.contains("Ulnar deviation: enter a target"));
     c.post("/account/preferences/reset", &[])

@@ -553,7 +553,12 @@ mod tests {
             .into_iter()
             .fold(0.0_f64, |m, d| m.max(d.abs()))
         };
-        assert!(apart(&a, &b) < 0.5, "{:?} {:?}", a.live.angles, b.live.angles);
+        assert!(
+            apart(&a, &b) < 0.5,
+            "{:?} {:?}",
+            a.live.angles,
+            b.live.angles
+        );
         assert!((a.maxima.flexion_deg - b.maxima.flexion_deg).abs() < 0.5);
         // Without the presses the pose reads differently: the neutral is what restores it.
         let (plain, _) = Recorder::resume(start(), 1_765_000_000_000, rec.raw_log()).unwrap();

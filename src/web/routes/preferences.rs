@@ -148,7 +148,12 @@ async fn save(
         return Ok(r);
     }
     preferences::put(&state.db, me.id, &targets).await?;
-    set_flash(&ctx.session, "ok", "Targets saved: new evaluations use them.").await?;
+    set_flash(
+        &ctx.session,
+        "ok",
+        "Targets saved: new evaluations use them.",
+    )
+    .await?;
     Ok(see_other("/account/preferences"))
 }
 
