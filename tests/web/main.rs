@@ -13,6 +13,7 @@ mod cli;
 mod csrf;
 mod display;
 mod edge;
+mod evaluation_bridge;
 mod evaluation_dbs;
 mod evaluation_figures;
 mod evaluation_page;
