@@ -57,15 +57,15 @@ export async function putEntry(entry) {
   await done(tx);
 }
 
-/** Sets `fields` on the entry `id` in one transaction (a concurrent `appendChunk` keeps its
- *  count); the entry as stored now. */
-export async function patchEntry(id, fields) {
+/** Sets the fields `change(entry)` returns on the entry `id`, read and written in one
+ *  transaction (so a concurrent `appendChunk` keeps its count); the entry as stored now. */
+export async function patchEntry(id, change) {
   const db = await open();
   const tx = db.transaction('entries', 'readwrite');
   const entries = tx.objectStore('entries');
   const entry = await request(entries.get(id));
   if (!entry) { tx.abort(); throw new Error('outbox entry ' + id + ' is gone'); }
-  Object.assign(entry, fields, { updated_ms: Date.now() });
+  Object.assign(entry, change(entry), { updated_ms: Date.now() });
   entries.put(entry);
   await done(tx);
   return entry;

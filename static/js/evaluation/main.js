@@ -237,8 +237,7 @@ function keepPress(button) {
   const press = { at_sample: c.ev.samples(), button };
   c.flushing = c.flushing.then(async () => {
     try {
-      const kept = (await outbox.getEntry(c.entry.id)) || c.entry;
-      c.entry = await outbox.patchEntry(c.entry.id, { presses: [...(kept.presses || []), press] });
+      c.entry = await outbox.patchEntry(c.entry.id, (e) => ({ presses: [...(e.presses || []), press] }));
     } catch (err) {
       pageStatus('Could not keep the button press in this browser: ' + err.message + '.', 'error');
     }
@@ -343,8 +342,9 @@ function showDbs() {
 $('f-dbs-on').addEventListener('change', showDbs);
 $('f-dbs-side').addEventListener('change', showDbs);
 
-/** The stimulation setting from the dialog (added to `d`), its problems added to `errors`; the
- *  values and the side's session for the next trial, or null when it is no trial. */
+/** The stimulation setting from the dialog: put in `d` as `d.dbs` when the box is ticked, its
+ *  problems added to `errors`. Returns what the next trial's dialog starts from (the box, the
+ *  values, the session UUID of each side). */
 function formDbs(d, errors) {
   const f = $('finish-form');
   const kept = current.entry.dbs || { on: false, values: {}, sessions: {} };
@@ -404,7 +404,8 @@ function formUpload() {
 function keepDbs() {
   const c = current;
   c.flushing = c.flushing.then(async () => {
-    try { c.entry = await outbox.patchEntry(c.entry.id, { dbs: c.dbsKept }); } catch (err) { c.entry.dbs = c.dbsKept; }
+    // Not kept in the browser: the next dialog still shows it (a reload would not).
+    try { c.entry = await outbox.patchEntry(c.entry.id, () => ({ dbs: c.dbsKept })); } catch (err) { c.entry.dbs = c.dbsKept; }
   });
   return c.flushing;
 }
