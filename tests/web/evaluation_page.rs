@@ -112,14 +112,24 @@ pub async fn js(c: &Client, script: &str) -> Value {
 }
 
 pub async fn click_button(c: &Client, text: &str) {
-    c.find(Locator::XPath(&format!(
-        "//button[normalize-space()='{text}' and not(ancestor::*[@hidden])]"
-    )))
+    let button = c
+        .find(Locator::XPath(&format!(
+            "//button[normalize-space()='{text}' and not(ancestor::*[@hidden])]"
+        )))
+        .await
+        .unwrap_or_else(|e| panic!("button {text:?}: {e}"));
+    // To the middle of the window first: near an edge, the live page (warnings appearing) can
+    // move it between WebDriver's scroll and its click.
+    c.execute(
+        "arguments[0].scrollIntoView({block: 'center'}); return true;",
+        vec![serde_json::to_value(&button).unwrap()],
+    )
     .await
-    .unwrap_or_else(|e| panic!("button {text:?}: {e}"))
-    .click()
-    .await
-    .unwrap_or_else(|e| panic!("click {text:?}: {e}"));
+    .unwrap();
+    button
+        .click()
+        .await
+        .unwrap_or_else(|e| panic!("click {text:?}: {e}"));
 }
 
 /// Polls `script` (returning a boolean) for up to `secs` seconds.
