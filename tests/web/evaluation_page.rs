@@ -112,14 +112,24 @@ pub async fn js(c: &Client, script: &str) -> Value {
 }
 
 pub async fn click_button(c: &Client, text: &str) {
-    c.find(Locator::XPath(&format!(
-        "//button[normalize-space()='{text}' and not(ancestor::*[@hidden])]"
-    )))
+    let button = c
+        .find(Locator::XPath(&format!(
+            "//button[normalize-space()='{text}' and not(ancestor::*[@hidden])]"
+        )))
+        .await
+        .unwrap_or_else(|e| panic!("button {text:?}: {e}"));
+    // To the middle of the window first: near an edge, the live page (warnings appearing) can
+    // move it between WebDriver's scroll and its click.
+    c.execute(
+        "arguments[0].scrollIntoView({block: 'center'}); return true;",
+        vec![serde_json::to_value(&button).unwrap()],
+    )
     .await
-    .unwrap_or_else(|e| panic!("button {text:?}: {e}"))
-    .click()
-    .await
-    .unwrap_or_else(|e| panic!("click {text:?}: {e}"));
+    .unwrap();
+    button
+        .click()
+        .await
+        .unwrap_or_else(|e| panic!("click {text:?}: {e}"));
 }
 
 /// Polls `script` (returning a boolean) for up to `secs` seconds.
@@ -178,7 +188,7 @@ pub async fn start(c: &Client, patient: &str, limb: &str) {
 }
 
 /// The finish dialog's field values.
-async fn dialog_values(c: &Client) -> serde_json::Map<String, Value> {
+pub async fn dialog_values(c: &Client) -> serde_json::Map<String, Value> {
     let v = js(
         c,
         "const f = document.getElementById('finish-form'); const o = {}; \
@@ -189,7 +199,7 @@ async fn dialog_values(c: &Client) -> serde_json::Map<String, Value> {
 }
 
 /// The signed-in API client's view of the evaluations of `patient`.
-async fn server_evaluations(api: &mut TestClient, patient: &str) -> Vec<Value> {
+pub async fn server_evaluations(api: &mut TestClient, patient: &str) -> Vec<Value> {
     let r = api
         .get(&format!(
             "/api/v1/evaluations?patient={patient}&page_size=50"
@@ -206,7 +216,7 @@ async fn server_evaluations(api: &mut TestClient, patient: &str) -> Vec<Value> {
         .collect()
 }
 
-async fn server_raw_log_records(api: &mut TestClient, uuid: &str) -> usize {
+pub async fn server_raw_log_records(api: &mut TestClient, uuid: &str) -> usize {
     replay_server_raw_log(api, uuid, Limb::Right).await.0
 }
 
@@ -234,7 +244,7 @@ async fn replay_server_raw_log(
 }
 
 /// Waits until the server holds `n` evaluations of `patient`, each with its raw log.
-async fn wait_on_server(api: &mut TestClient, patient: &str, n: usize) -> Vec<Value> {
+pub async fn wait_on_server(api: &mut TestClient, patient: &str, n: usize) -> Vec<Value> {
     for _ in 0..150 {
         let items = server_evaluations(api, patient).await;
         if items.len() >= n && items.iter().all(|e| !e["raw_log"].is_null()) {

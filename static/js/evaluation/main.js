@@ -4,7 +4,7 @@
 import init, * as wasm from '/pkg/glove_wasm.js';
 import * as outbox from '/static/js/outbox.js';
 import { BluetoothSource, SerialSource, BridgeSource, VirtualSource } from './sources.js';
-import { uploadEvaluation, Refused } from './upload.js';
+import { uploadEvaluation, refreshSession, Refused, SignedOut } from './upload.js';
 import { renderMeasures, Chart, HandView } from './views.js';
 
 const root = document.getElementById('evaluation');
@@ -15,6 +15,12 @@ const $ = (id) => document.getElementById(id);
 const FLUSH_MS = 250;
 /** How often finished evaluations are retried while some wait, ms. */
 const RETRY_MS = 30000;
+/** The continue dialog's stimulation setting: (input name, wire field, kind). */
+const DBS_FIELDS = [
+  ['dbs.side', 'side', 'choice'], ['dbs.electrode_track', 'electrode_track', 'text'], ['dbs.depth_mm', 'depth_mm', 'number'],
+  ['dbs.contact', 'contact', 'integer'], ['dbs.amplitude_ma', 'amplitude_ma', 'number'], ['dbs.pulse_width_us', 'pulse_width_us', 'number'],
+  ['dbs.frequency_hz', 'frequency_hz', 'number'],
+];
 const FIELDS = ['max_flexion', 'max_extension', 'max_pronation', 'max_supination', 'max_radial_deviation', 'max_ulnar_deviation', 'max_rigidity_improvement'];
 
 let ids = null;
@@ -118,8 +124,9 @@ async function resume(entry) {
   const log = await outbox.rawLogOf(entry.id);
   let ev;
   try {
-    ev = log.length ? wasm.Evaluation.resume(JSON.stringify(entry.start), entry.started_unix_ms, log)
+    ev = log.length ? wasm.Evaluation.resume(JSON.stringify(entry.start), entry.started_unix_ms, log, JSON.stringify(entry.presses || []))
       : new wasm.Evaluation(JSON.stringify(entry.start), entry.started_unix_ms);
+    if (!log.length) { for (const p of entry.presses || []) { if (p.button !== 'neutral') { ev.toggle(p.button); } } }
   } catch (err) {
     pageStatus('The interrupted recording could not be read back (' + (err.message || err) + '); it stays in the outbox.', 'error');
     showStart();
@@ -223,9 +230,24 @@ $('disconnect').addEventListener('click', () => {
   connStatus('Disconnected. The recording is kept; connect again to go on.', 'info');
 });
 
+/** Keeps a button press with the recording (the raw log holds only samples), so a resumed
+ *  evaluation gets its modes and neutral pose back; queued after the appends so far. */
+function keepPress(button) {
+  const c = current;
+  const press = { at_sample: c.ev.samples(), button };
+  c.flushing = c.flushing.then(async () => {
+    try {
+      c.entry = await outbox.patchEntry(c.entry.id, (e) => ({ presses: [...(e.presses || []), press] }));
+    } catch (err) {
+      pageStatus('Could not keep the button press in this browser: ' + err.message + '.', 'error');
+    }
+  });
+}
+
 document.querySelectorAll('[data-toggle]').forEach((b) => b.addEventListener('click', () => {
   if (!current) { return; }
   current.ev.toggle(b.dataset.toggle);
+  keepPress(b.dataset.toggle);
   draw();
 }));
 
@@ -233,6 +255,7 @@ $('set-neutral').addEventListener('click', () => {
   if (!current) { return; }
   try {
     current.ev.set_neutral();
+    keepPress('neutral');
     connStatus('Neutral set: forearm thumb-up and the wrist straight read 0° now.', 'ok');
   } catch (err) {
     connStatus('No orientation yet: connect the glove first.', 'warn');
@@ -299,9 +322,54 @@ $('finish').addEventListener('click', async () => {
   f.elements.methodology.value = d.methodology;
   f.elements.patient_id.value = d.patient_id;
   f.elements.notes.value = current.notes || '';
+  // The last trial's setting (kept with the recording, so a reload keeps it too).
+  const dbs = current.entry.dbs || { on: false, values: {}, sessions: {} };
+  f.elements.dbs_on.checked = dbs.on;
+  for (const [name, key] of DBS_FIELDS) { f.elements[name].value = dbs.values[key] == null ? '' : String(dbs.values[key]); f.elements[name].removeAttribute('aria-invalid'); }
+  showDbs();
   $('finish-errors').textContent = '';
   $('finish-dialog').showModal();
 });
+
+function showDbs() {
+  const f = $('finish-form');
+  $('dbs-fields').hidden = !f.elements.dbs_on.checked;
+  const dbs = current && current.entry.dbs;
+  const side = f.elements['dbs.side'].value;
+  const uuid = dbs && dbs.sessions && dbs.sessions[side];
+  $('dbs-session-text').textContent = uuid ? ' (session ' + uuid.slice(0, 8) + '…)' : '';
+}
+$('f-dbs-on').addEventListener('change', showDbs);
+$('f-dbs-side').addEventListener('change', showDbs);
+
+/** The stimulation setting from the dialog: put in `d` as `d.dbs` when the box is ticked, its
+ *  problems added to `errors`. Returns what the next trial's dialog starts from (the box, the
+ *  values, the session UUID of each side). */
+function formDbs(d, errors) {
+  const f = $('finish-form');
+  const kept = current.entry.dbs || { on: false, values: {}, sessions: {} };
+  const values = {};
+  for (const [name, key] of DBS_FIELDS) { values[key] = f.elements[name].value.trim(); }
+  const on = f.elements.dbs_on.checked;
+  if (!on) { delete d.dbs; return { on, values, sessions: kept.sessions }; }
+  const trial = {};
+  for (const [name, key, kind] of DBS_FIELDS) {
+    const text = values[key];
+    if (kind === 'choice' || kind === 'text') {
+      trial[key] = text;
+      if (text === '') { errors.push({ field: name, message: kind === 'choice' ? 'must be chosen' : 'is required' }); }
+      continue;
+    }
+    trial[key] = Number(text);
+    if (text === '' || !isFinite(trial[key])) { errors.push({ field: name, message: 'must be a number' }); } else if (kind === 'integer' && !Number.isInteger(trial[key])) { errors.push({ field: name, message: 'must be a whole number' }); }
+  }
+  // One session per recording and side: a surgery keeps its UUID from trial to trial.
+  const sessions = { ...kept.sessions };
+  if (trial.side && !sessions[trial.side]) { sessions[trial.side] = newUuid(); }
+  trial.session_uuid = sessions[trial.side] || newUuid();
+  d.dbs = trial;
+  return { on, values, sessions };
+}
 
 /** The upload from the dialog, or null (with the errors shown) when the server would refuse it. */
 function formUpload() {
@@ -317,8 +385,9 @@ function formUpload() {
   d.patient_id = f.elements.patient_id.value;
   const notes = f.elements.notes.value;
   if (notes.trim()) { d.notes = notes; } else { delete d.notes; }
+  const dbs = formDbs(d, errors);
   if (!errors.length) { errors.push(...JSON.parse(wasm.upload_errors(JSON.stringify(d)))); }
-  for (const el of f.querySelectorAll('input, textarea')) { el.removeAttribute('aria-invalid'); }
+  for (const el of f.querySelectorAll('input, textarea, select')) { el.removeAttribute('aria-invalid'); }
   if (errors.length) {
     for (const e of errors) { if (f.elements[e.field]) { f.elements[e.field].setAttribute('aria-invalid', 'true'); } }
     $('finish-errors').textContent = errors.map((e) => labelOf(e.field) + ' ' + e.message).join('. ') + '.';
@@ -327,7 +396,18 @@ function formUpload() {
     return null;
   }
   current.notes = notes;
+  current.dbsKept = dbs;
   return d;
+}
+
+/** Keeps the dialog's stimulation setting with the recording (after the appends queued so far). */
+function keepDbs() {
+  const c = current;
+  c.flushing = c.flushing.then(async () => {
+    // Not kept in the browser: the next dialog still shows it (a reload would not).
+    try { c.entry = await outbox.patchEntry(c.entry.id, () => ({ dbs: c.dbsKept })); } catch (err) { c.entry.dbs = c.dbsKept; }
+  });
+  return c.flushing;
 }
 
 function labelOf(field) {
@@ -345,6 +425,7 @@ $('finish-continue').addEventListener('click', async () => {
   await flush();
   const e = current.entry;
   await outbox.copyAs(e.id, { id: up.uuid, user: USER, state: 'ready', start: e.start, started_unix_ms: e.started_unix_ms, upload: up });
+  await keepDbs();
   $('finish-dialog').close();
   connStatus('Saved; measuring goes on.', 'ok');
   await refreshOutbox();
@@ -379,21 +460,42 @@ function stopRecording() {
 // --- outbox and uploads -------------------------------------------------------------------
 
 let sending = false;
+/** The server answered that the sign-in has ended: nothing is sent until the user signs in again. */
+let signInNeeded = false;
+
+/** Shows or hides the "sign in again" notice; `other` explains a sign-in as someone else. */
+function askToSignIn(on, other) {
+  signInNeeded = on;
+  $('sign-in-again').hidden = !on;
+  $('sign-in-other').hidden = !other;
+  $('sign-in-other').textContent = other || '';
+}
 
 /** Sends every finished evaluation of this user; `byHand` also retries refused ones. */
 async function sendAll(byHand) {
   if (sending) { return; }
   sending = true;
   try {
+    if (signInNeeded) {
+      // Signed in again since (another tab)? Then this page takes the new session's token.
+      const now = await refreshSession(USER);
+      if (now === 'other-user') {
+        askToSignIn(true, 'This browser is now signed in as someone else. These evaluations belong to ' +
+          ($('sign-in-again').dataset.name || 'the user who recorded them') + ': sign out and sign in as them to send them.');
+      }
+      if (now !== 'signed-in') { return; }
+      askToSignIn(false);
+    }
     for (const e of await outbox.entriesOf(USER)) {
       if (e.state !== 'ready' || (e.refused && byHand !== true)) { continue; }
       try {
-        await uploadEvaluation(e.upload, await outbox.rawLogOf(e.id));
+        await uploadEvaluation(USER, e.upload, await outbox.rawLogOf(e.id));
         await outbox.removeEntry(e.id);
         pageStatus('Evaluation of ' + e.upload.patient_id + ' uploaded.', '');
       } catch (err) {
         await outbox.putEntry({ ...e, attempts: (e.attempts || 0) + 1, last_error: err.message, refused: err instanceof Refused });
-        if (!(err instanceof Refused)) { break; } // no network: the others would fail as well
+        if (err instanceof SignedOut) { askToSignIn(true); $('sign-in-link').focus(); }
+        if (!(err instanceof Refused)) { break; } // no network or no sign-in: the others would fail as well
       }
     }
   } catch (err) {
@@ -470,6 +572,10 @@ async function boot() {
   await refreshOutbox();
   if (interrupted.length) { offerResume(interrupted[interrupted.length - 1]); } else { showStart(); }
   window.addEventListener('online', () => sendAll());
+  // A sign-in in another tab (app.js notes each signed-in page view), or coming back to this tab.
+  window.addEventListener('storage', (e) => { if (e.key === 'bioglove-signed-in' && signInNeeded) { sendAll(); } });
+  window.addEventListener('focus', () => { if (signInNeeded) { sendAll(); } });
+  document.addEventListener('visibilitychange', () => { if (signInNeeded && document.visibilityState === 'visible') { sendAll(); } });
   setInterval(() => sendAll(), RETRY_MS);
   sendAll();
   root.dataset.ready = '1';
