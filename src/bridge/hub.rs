@@ -8,7 +8,7 @@ use std::sync::{Arc, Mutex, PoisonError};
 use axum::body::Bytes;
 use tokio::sync::{broadcast, mpsc};
 
-use super::status::Status;
+use bioglove_wire::bridge::Status;
 
 /// About 40 s of the glove's stream in the typical chunk size: slack for a page that stalls.
 const TO_PAGE_CAPACITY: usize = 4096;

@@ -25,7 +25,9 @@
 //!   them, as on Bluetooth notifications.
 //! - **Binary messages, page → bridge**: bytes written to the port unchanged, e.g. `cal` to
 //!   start the magnetometer calibration. At most 4096 bytes each.
-//! - **Text messages, bridge → page**: one JSON object each, its kind in `status`:
+//! - **Text messages, bridge → page**: one JSON object each, its kind in `status` (the types:
+//!   [`bioglove_wire::bridge::Status`]; a test checks that the page's script reads only kinds
+//!   and fields they have):
 //!   - `{"status":"connected","port":"/dev/ttyUSB0","baud":115200}`: the port is open. The
 //!     first message to a page when it is; sent again when valid frames start after a
 //!     `not_a_glove`.
@@ -60,7 +62,7 @@ mod hub;
 pub mod origin;
 mod port;
 mod socket;
-pub mod status;
+
 
 use std::io::{IsTerminal as _, Write as _};
 use std::net::SocketAddr;
@@ -163,4 +165,52 @@ async fn stop_signal() {
     #[cfg(not(unix))]
     let term = std::future::pending::<()>();
     tokio::select! { () = ctrl_c => {}, () = term => {} }
+}
+
+#[cfg(test)]
+mod tests {
+    use bioglove_wire::bridge::examples;
+
+    /// The kinds the evaluation page's bridge source handles (`case 'kind':` in its `status`
+    /// method), each with the fields it reads there (`s.field`).
+    fn page_cases() -> Vec<(String, Vec<String>)> {
+        let script = include_str!("../../static/js/evaluation/sources.js");
+        let start = script
+            .find("  status(s) {")
+            .expect("the bridge source's status method");
+        let body = &script[start..];
+        let body = &body[..body.find("\n  }\n").expect("the end of the status method")];
+        body.lines()
+            .filter_map(|line| {
+                let rest = line.trim().strip_prefix("case '")?;
+                let (kind, code) = rest.split_once("':")?;
+                let word = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '.';
+                let fields = code
+                    .match_indices("s.")
+                    .filter(|(i, _)| !code[..*i].ends_with(word))
+                    .map(|(i, _)| code[i + 2..].chars().take_while(|&c| word(c) && c != '.').collect())
+                    .collect();
+                Some((kind.to_owned(), fields))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_page_reads_kinds_and_fields_the_bridge_sends() {
+        let cases = page_cases();
+        assert!(cases.len() >= 5, "the page's cases: {cases:?}");
+        for (kind, fields) in cases {
+            let sent = examples()
+                .into_iter()
+                .find(|s| s.kind() == kind)
+                .unwrap_or_else(|| panic!("the page handles `{kind}`, which the bridge never sends"));
+            let json: serde_json::Value = serde_json::from_str(&sent.to_json()).unwrap();
+            for field in fields {
+                assert!(
+                    json.get(&field).is_some(),
+                    "the page reads `{field}` of `{kind}`, which has {json}"
+                );
+            }
+        }
+    }
 }

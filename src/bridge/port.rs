@@ -11,7 +11,7 @@ use tokio::sync::mpsc;
 use tokio_serial::{SerialPortBuilderExt as _, SerialStream};
 
 use super::hub::Hub;
-use super::status::{Reason, Status};
+use bioglove_wire::bridge::{Reason, Status};
 
 /// Time between two attempts to open the port.
 const RETRY_EVERY: Duration = Duration::from_secs(1);

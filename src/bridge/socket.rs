@@ -14,7 +14,7 @@ use tokio::time::Instant;
 
 use super::hub::{ClientSlot, Hub, ToPage};
 use super::origin::AllowedOrigins;
-use super::status::Status;
+use bioglove_wire::bridge::Status;
 
 /// The path of the WebSocket.
 pub const PATH: &str = "/glove";

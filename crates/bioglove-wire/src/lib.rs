@@ -10,6 +10,7 @@
 //! added as optional ones, so older clients keep working.
 #![deny(missing_docs)]
 
+pub mod bridge;
 pub mod dbs;
 pub mod problem;
 pub mod text;
