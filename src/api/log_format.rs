@@ -5,7 +5,12 @@
 //! The checker keeps only the current batch of lines: it cuts the input into batches of whole
 //! lines and reads each with the core's [`RawLogReader`] (behind a copy of the version line),
 //! carrying what crosses a batch boundary (line numbers, the last receive time) itself.
+//!
+//! Each batch first goes through the quick check of [`super::log_lines`], which takes the
+//! common valid lines without converting every field; a batch it is not sure of is read by the
+//! full check, whose verdict (and line number) is the answer.
 
+use super::log_lines;
 use bioglove_core::protocol::parse_frame;
 use bioglove_core::rawlog::{FORMAT_VERSION, MAGIC, ParseLimits, RawLogError, RawLogReader};
 
@@ -107,6 +112,12 @@ fn number(field: &[u8]) -> Option<f64> {
     text.parse::<f64>().ok().filter(|v| v.is_finite())
 }
 
+/// Whether the full check takes `line` as a thesis line (for the quick check's tests).
+#[cfg(test)]
+pub(crate) fn thesis_line_is_valid(line: &[u8]) -> bool {
+    thesis_line(line).is_ok()
+}
+
 /// One thesis line: a frame, then `roll;pitch;yaw#`.
 fn thesis_line(line: &[u8]) -> Result<(), String> {
     let line = line.strip_suffix(b"\r").unwrap_or(line);
@@ -187,8 +198,9 @@ impl LogChecker {
         if end == 0 {
             return Ok(());
         }
-        let batch = std::mem::take(&mut self.buf);
-        let (now, rest) = batch.split_at(end);
+        // Taken and given back, so its allocation serves every batch.
+        let mut batch = std::mem::take(&mut self.buf);
+        let now = &batch[..end];
         let format = match self.format {
             Some(f) => f,
             None if now.starts_with(MAGIC.as_bytes()) => LogFormat::BiogloveV1,
@@ -204,18 +216,39 @@ impl LogChecker {
                     if i == lines {
                         break; // the empty piece after the last line end
                     }
-                    thesis_line(line).map_err(|reason| FormatError::Thesis {
-                        line: self.lines + i + 1,
-                        reason,
-                    })?;
+                    if !log_lines::thesis_line(line, MAX_LINE) {
+                        thesis_line(line).map_err(|reason| FormatError::Thesis {
+                            line: self.lines + i + 1,
+                            reason,
+                        })?;
+                    }
                     self.records += 1;
                 }
             }
         }
         self.format = Some(format);
         self.lines += lines;
-        self.buf = rest.to_vec();
+        batch.drain(..end);
+        self.buf = batch;
         Ok(())
+    }
+
+    /// The quick check of a version-1 batch (the first one's header read by the core): its
+    /// records and last receive time, or `None` when the full check must decide.
+    fn quick_v1(
+        &self,
+        now: &[u8],
+        first_batch: bool,
+        limits: &ParseLimits,
+    ) -> Option<(u64, Option<f64>)> {
+        let records_start = if first_batch {
+            let header = header_len(now)?;
+            RawLogReader::new(&now[..header], limits).ok()?;
+            header
+        } else {
+            0
+        };
+        log_lines::v1_records(&now[records_start..], self.last_t_s, MAX_LINE)
     }
 
     fn check_v1(&mut self, now: &[u8]) -> Result<(), FormatError> {
@@ -224,6 +257,11 @@ impl LogChecker {
             max_line_len: MAX_LINE,
         };
         let first_batch = self.format.is_none();
+        if let Some((records, last_t_s)) = self.quick_v1(now, first_batch, &limits) {
+            self.records += records;
+            self.last_t_s = last_t_s;
+            return Ok(());
+        }
         let (input, offset) = if first_batch {
             (std::borrow::Cow::Borrowed(now), 0)
         } else {
@@ -255,6 +293,16 @@ impl LogChecker {
         }
         Ok(())
     }
+}
+
+/// Length of the header at the start of a version-1 log: the version line and the metadata
+/// lines (`@…`) after it, each with its line end. `None` when a header line has no end here.
+fn header_len(log: &[u8]) -> Option<usize> {
+    let mut end = log.iter().position(|&b| b == b'\n')? + 1;
+    while log.get(end) == Some(&b'@') {
+        end += log[end..].iter().position(|&b| b == b'\n')? + 1;
+    }
+    Some(end)
 }
 
 #[cfg(test)]

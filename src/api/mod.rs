@@ -9,6 +9,7 @@ pub mod auth;
 pub mod error;
 pub mod evaluations;
 pub mod log_format;
+mod log_lines;
 pub mod openapi;
 pub mod preferences;
 pub mod raw_log;
