@@ -210,6 +210,93 @@ async fn client(shared: Arc<Shared>, token: String) -> anyhow::Result<Timings> {
     }
 }
 
+/// What the database holds after the run.
+struct StoredCounts {
+    evaluations: usize,
+    logs: usize,
+    /// Logs whose stored SHA-256 (of the uncompressed log) is that of the log sent.
+    logs_intact: usize,
+    /// Uncompressed bytes of all logs.
+    bytes: u64,
+    /// The stored client UUIDs are exactly the ones the clients sent.
+    uuids_as_sent: bool,
+    /// Every log's chunks add up to its stored gzip size.
+    chunks_whole: bool,
+}
+
+async fn check_stored(
+    db: &Db,
+    institution: i64,
+    uuids: &[String],
+    log: &[u8],
+) -> anyhow::Result<StoredCounts> {
+    use sha2::Digest as _;
+    let sha = crate::db::raw_logs::hex(&sha2::Sha256::digest(log));
+    let (evaluations, logs, intact, bytes): (i64, i64, i64, i64) = sqlx::query_as(
+        "SELECT COUNT(*), COUNT(r.evaluation_id), \
+         COALESCE(SUM(CASE WHEN r.sha256 = $2 THEN 1 ELSE 0 END), 0), COALESCE(SUM(r.size_bytes), 0) \
+         FROM evaluations e LEFT JOIN raw_logs r ON r.evaluation_id = e.id WHERE e.institution_id = $1",
+    )
+    .bind(institution)
+    .bind(&sha)
+    .fetch_one(db.pool())
+    .await?;
+    let stored_uuids: Vec<(String,)> =
+        sqlx::query_as("SELECT client_uuid FROM evaluations WHERE institution_id = $1")
+            .bind(institution)
+            .fetch_all(db.pool())
+            .await?;
+    let sent: std::collections::HashSet<&str> = uuids.iter().map(String::as_str).collect();
+    let uuids_as_sent = stored_uuids.len() == sent.len()
+        && stored_uuids.iter().all(|(u,)| sent.contains(u.as_str()));
+    // Logs whose chunks do not add up to the gzip stream they describe.
+    let (broken,): (i64,) = sqlx::query_as(
+        "SELECT COUNT(*) FROM raw_logs r JOIN evaluations e ON e.id = r.evaluation_id \
+         WHERE e.institution_id = $1 AND r.stored_bytes <> \
+         (SELECT COALESCE(SUM(LENGTH(c.data)), 0) FROM raw_log_chunks c WHERE c.evaluation_id = r.evaluation_id)",
+    )
+    .bind(institution)
+    .fetch_one(db.pool())
+    .await?;
+    Ok(StoredCounts {
+        evaluations: evaluations as usize,
+        logs: logs as usize,
+        logs_intact: intact as usize,
+        bytes: bytes as u64,
+        uuids_as_sent,
+        chunks_whole: broken == 0,
+    })
+}
+
+/// Downloads a few logs back (the last upload of each of the first clients, with that client's
+/// token) and compares them with the log sent; returns how many were checked.
+async fn check_downloads(
+    shared: &Shared,
+    tokens: &[String],
+    uuids_by_client: &[Vec<String>],
+    log: &[u8],
+) -> anyhow::Result<usize> {
+    let mut checked = 0;
+    for (token, uuids) in tokens.iter().zip(uuids_by_client).take(DOWNLOAD_CHECKS) {
+        let Some(uuid) = uuids.last() else { continue };
+        let req = hyper::Request::get(format!("{}/api/v1/evaluations/{uuid}/raw-log", shared.base))
+            .header("authorization", format!("Bearer {token}"))
+            .body(Full::new(Bytes::new()))?;
+        let (status, body) = send(&shared.http, req).await?;
+        ensure!(status == 200, "GET raw-log of {uuid} answered {status}");
+        ensure!(
+            body.as_ref() == log,
+            "the raw log of {uuid} came back different ({} bytes)",
+            body.len()
+        );
+        checked += 1;
+    }
+    Ok(checked)
+}
+
+/// How many logs the benchmark downloads back after the run.
+const DOWNLOAD_CHECKS: usize = 5;
+
 /// Runs the benchmark and prints its figures.
 pub async fn run(args: BenchUploadArgs) -> anyhow::Result<()> {
     ensure!(
@@ -323,28 +410,26 @@ pub async fn run(args: BenchUploadArgs) -> anyhow::Result<()> {
         retry_every: args.retry_every,
         started: Instant::now(),
     });
+    let tokens_for_check = tokens.clone();
     let tasks: Vec<_> = tokens
         .into_iter()
         .map(|t| tokio::spawn(client(shared.clone(), t)))
         .collect();
     let mut all = Timings::default();
+    let mut uuids_by_client = Vec::new();
     for task in tasks {
         let t = task.await??;
         all.upload_ms.extend(t.upload_ms);
         all.post_ms.extend(t.post_ms);
         all.put_ms.extend(t.put_ms);
-        all.uuids.extend(t.uuids);
+        all.uuids.extend(t.uuids.iter().cloned());
+        uuids_by_client.push(t.uuids);
     }
     let elapsed = shared.started.elapsed().as_secs_f64();
 
     // Nothing lost, nothing doubled.
-    let (evals, logs, bytes): (i64, i64, i64) = sqlx::query_as(
-        "SELECT COUNT(*), COUNT(r.evaluation_id), COALESCE(SUM(r.size_bytes), 0) FROM evaluations e \
-         LEFT JOIN raw_logs r ON r.evaluation_id = e.id WHERE e.institution_id = $1",
-    )
-    .bind(inst)
-    .fetch_one(db.pool())
-    .await?;
+    let stored = check_stored(&db, inst, &all.uuids, &log).await?;
+    let spot_checked = check_downloads(&shared, &tokens_for_check, &uuids_by_client, &log).await?;
     let distinct: std::collections::HashSet<&String> = all.uuids.iter().collect();
     for ms in [&mut all.upload_ms, &mut all.post_ms, &mut all.put_ms] {
         ms.sort_by(f64::total_cmp);
@@ -374,12 +459,20 @@ pub async fn run(args: BenchUploadArgs) -> anyhow::Result<()> {
             ms.last().copied().unwrap_or(f64::NAN)
         );
     }
-    let ok = evals as usize == args.uploads
-        && logs as usize == args.uploads
+    let ok = stored.evaluations == args.uploads
+        && stored.logs == args.uploads
+        && stored.logs_intact == args.uploads
+        && stored.uuids_as_sent
+        && stored.chunks_whole
         && distinct.len() == args.uploads
-        && bytes as u64 == (log.len() * args.uploads) as u64;
+        && stored.bytes == (log.len() * args.uploads) as u64;
     println!(
-        "stored: {evals} evaluations, {logs} raw logs ({bytes} bytes) for {} uploads ({} retried): {}",
+        "stored: {} evaluations, {} raw logs ({} bytes, {} with the SHA-256 of the log sent, {} downloaded back intact) for {} uploads ({} retried): {}",
+        stored.evaluations,
+        stored.logs,
+        stored.bytes,
+        stored.logs_intact,
+        spot_checked,
         args.uploads,
         if args.retry_every > 0 {
             args.uploads.div_ceil(args.retry_every)
