@@ -15,36 +15,54 @@ const FRAME_FIELDS: usize = 9;
 /// (`f64::MAX` ≈ 1.8e308), so it is finite without being converted.
 const MAX_INTEGER_DIGITS: usize = 300;
 
-/// A number as `-?DIGITS(.DIGITS)?`, spaces around allowed: a subset of what the core's number
-/// parser takes (its characters are digits, `.`, `-`, `e`, `E`; the value must parse and be
-/// finite).
-fn plain_decimal(field: &[u8]) -> bool {
-    let mut f = field;
-    while let [b' ', rest @ ..] = f {
-        f = rest;
-    }
-    while let [rest @ .., b' '] = f {
-        f = rest;
-    }
-    let f = f.strip_prefix(b"-").unwrap_or(f);
-    let (int, frac) = match f.iter().position(|&b| b == b'.') {
-        Some(dot) => (&f[..dot], Some(&f[dot + 1..])),
-        None => (f, None),
+/// `count` numbers separated by `;`, each `-?DIGITS(.DIGITS)?` with spaces around allowed: a
+/// subset of what the core's number parser takes (its characters are digits, `.`, `-`, `e`,
+/// `E`; the value must parse and be finite). One pass, as this is the hot loop of an upload.
+fn decimals(s: &[u8], count: usize) -> bool {
+    let digits_from = |mut i: usize| {
+        while s.get(i).is_some_and(u8::is_ascii_digit) {
+            i += 1;
+        }
+        i
     };
-    let digits = |d: &[u8]| !d.is_empty() && d.iter().all(u8::is_ascii_digit);
-    digits(int) && int.len() <= MAX_INTEGER_DIGITS && frac.is_none_or(digits)
-}
-
-/// `count` plain decimals separated by `;`.
-fn decimals(fields: &[u8], count: usize) -> bool {
-    let mut n = 0;
-    for field in fields.split(|&b| b == b';') {
-        n += 1;
-        if n > count || !plain_decimal(field) {
+    let spaces_from = |mut i: usize| {
+        while s.get(i) == Some(&b' ') {
+            i += 1;
+        }
+        i
+    };
+    let mut i = 0;
+    for k in 0..count {
+        i = spaces_from(i);
+        if s.get(i) == Some(&b'-') {
+            i += 1;
+        }
+        let int_end = digits_from(i);
+        if int_end == i || int_end - i > MAX_INTEGER_DIGITS {
             return false;
         }
+        i = int_end;
+        if s.get(i) == Some(&b'.') {
+            let frac_end = digits_from(i + 1);
+            if frac_end == i + 1 {
+                return false;
+            }
+            i = frac_end;
+        }
+        i = spaces_from(i);
+        if k + 1 < count {
+            if s.get(i) != Some(&b';') {
+                return false;
+            }
+            i += 1;
+        }
     }
-    n == count
+    i == s.len()
+}
+
+/// One number as [`decimals`] takes it.
+fn plain_decimal(field: &[u8]) -> bool {
+    decimals(field, 1)
 }
 
 /// A wire frame `*…#` or `+…#` with nine plain decimals.
