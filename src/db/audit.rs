@@ -130,6 +130,7 @@ pub async fn record(
     target: &str,
     detail: &str,
 ) -> Result<(), sqlx::Error> {
+    let _turn = db.write_turn().await;
     sqlx::query(
         "INSERT INTO audit_log (at, actor_id, actor, action, target, detail, ip, net) \
          VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",

@@ -68,6 +68,8 @@ impl Engine {
 pub struct Db {
     pool: AnyPool,
     engine: Engine,
+    /// SQLite's queue of writers: see [`Db::write_turn`].
+    writers: std::sync::Arc<tokio::sync::Mutex<()>>,
 }
 
 /// Adds `mode=rwc` to a SQLite URL so that a missing database file is created on start.
@@ -108,7 +110,11 @@ impl Db {
                 .await
                 .context("cannot switch SQLite to WAL mode")?;
         }
-        let db = Db { pool, engine };
+        let db = Db {
+            pool,
+            engine,
+            writers: Default::default(),
+        };
         db.migrate().await?;
         Ok(db)
     }
@@ -129,6 +135,20 @@ impl Db {
     /// The underlying pool.
     pub fn pool(&self) -> &AnyPool {
         &self.pool
+    }
+
+    /// On SQLite, waits for this process's turn to write and holds it until dropped; on
+    /// PostgreSQL, `None` at once. SQLite lets one connection write at a time, and one that
+    /// finds the file locked retries after sleeps of up to 100 ms each, so under a burst of
+    /// uploads most of a request's time went to those sleeps. The busy writers of the upload
+    /// path queue here instead, in order, each woken as soon as the one before is done. Take it
+    /// before a connection, never while holding one (or another turn): a writer waiting for its
+    /// turn then holds no connection that the writer ahead needs.
+    pub async fn write_turn(&self) -> Option<tokio::sync::MutexGuard<'_, ()>> {
+        match self.engine {
+            Engine::Sqlite => Some(self.writers.lock().await),
+            Engine::Postgres => None,
+        }
     }
 
     /// The engine behind the pool.

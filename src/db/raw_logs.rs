@@ -165,6 +165,7 @@ async fn next_chunk(
 
 /// Stores a log in one transaction, unless the evaluation has one already.
 pub async fn store(db: &Db, log: NewLog) -> anyhow::Result<Stored> {
+    let turn = db.write_turn().await;
     let mut tx = db.pool().begin().await?;
     // The row first: it takes the evaluation's key, so a concurrent upload of a log waits here
     // (or fails on the key) instead of writing chunks of its own.
@@ -187,6 +188,7 @@ pub async fn store(db: &Db, log: NewLog) -> anyhow::Result<Stored> {
         Ok(_) => {}
         Err(e) if is_unique_violation(&e) => {
             drop(tx);
+            drop(turn);
             let existing = info(db, log.evaluation_id)
                 .await?
                 .ok_or_else(|| anyhow::anyhow!("raw log vanished after a key conflict"))?;

@@ -50,6 +50,7 @@ pub async fn insert(
     recorded_at: i64,
 ) -> Result<Result<i64, i64>, UploadError> {
     let m = u.maxima();
+    let turn = db.write_turn().await;
     // One statement that writes first: on SQLite a transaction that reads before it writes can
     // fail at once under concurrent writers instead of waiting for the lock.
     // A DBS trial is stored with its evaluation, in one transaction that writes first.
@@ -104,6 +105,7 @@ pub async fn insert(
         Ok(None) => Err(UploadError::NoInstitution),
         Err(e) if is_unique_violation(&e) => {
             drop(tx);
+            drop(turn);
             match id_by_uuid(db, &u.uuid).await? {
                 Some(id) => Ok(Err(id)),
                 None => Err(UploadError::Db(e)),
