@@ -151,11 +151,7 @@ impl LogChecker {
     /// Takes the next bytes of the log.
     pub fn push(&mut self, bytes: &[u8]) -> Result<(), FormatError> {
         self.buf.extend_from_slice(bytes);
-        let whole_lines = self
-            .buf
-            .iter()
-            .rposition(|&b| b == b'\n')
-            .map_or(0, |i| i + 1);
+        let whole_lines = memchr::memrchr(b'\n', &self.buf).map_or(0, |i| i + 1);
         // After the last line end: the start of a line, which must not grow past the cap.
         let tail = self.buf.len() - whole_lines;
         if self.buf.len() >= BATCH || tail > MAX_LINE + 2 {
@@ -207,8 +203,7 @@ impl LogChecker {
             None if matches!(now.first(), Some(b'*' | b'+')) => LogFormat::Thesis,
             None => return Err(FormatError::Unknown),
         };
-        let lines =
-            now.iter().filter(|&&b| b == b'\n').count() + usize::from(!now.ends_with(b"\n"));
+        let lines = memchr::memchr_iter(b'\n', now).count() + usize::from(!now.ends_with(b"\n"));
         match format {
             LogFormat::BiogloveV1 => self.check_v1(now)?,
             LogFormat::Thesis => {

@@ -87,7 +87,7 @@ fn content(line: &[u8], max_line: usize) -> Option<&[u8]> {
 
 /// A frame followed by what comes after its `#`.
 fn frame_and_tail(rest: &[u8]) -> Option<&[u8]> {
-    let end = rest.iter().position(|&b| b == b'#')?;
+    let end = memchr::memchr(b'#', rest)?;
     frame(&rest[..=end]).then_some(&rest[end + 1..])
 }
 
@@ -95,7 +95,7 @@ fn frame_and_tail(rest: &[u8]) -> Option<&[u8]> {
 /// earlier than `last_t_s`: its receive time, when surely valid.
 pub fn v1_record(line: &[u8], last_t_s: Option<f64>, max_line: usize) -> Option<f64> {
     let line = content(line, max_line)?;
-    let space = line.iter().position(|&b| b == b' ')?;
+    let space = memchr::memchr(b' ', line)?;
     let (time, rest) = (&line[..space], &line[space + 1..]);
     if !plain_decimal(time) {
         return None;
@@ -121,9 +121,11 @@ pub fn v1_records(
     }
     let lines = lines.strip_suffix(b"\n")?;
     let mut records = 0;
-    for line in lines.split(|&b| b == b'\n') {
-        last_t_s = Some(v1_record(line, last_t_s, max_line)?);
+    let mut start = 0;
+    for end in memchr::memchr_iter(b'\n', lines).chain([lines.len()]) {
+        last_t_s = Some(v1_record(&lines[start..end], last_t_s, max_line)?);
         records += 1;
+        start = end + 1;
     }
     Some((records, last_t_s))
 }
