@@ -68,7 +68,8 @@ fn plain_decimal(field: &[u8]) -> bool {
 /// A wire frame `*…#` or `+…#` with nine plain decimals.
 fn frame(f: &[u8]) -> bool {
     f.len() <= MAX_FRAME_LEN
-        && f.first().is_some_and(|&b| ImuId::from_start_byte(b).is_some())
+        && f.first()
+            .is_some_and(|&b| ImuId::from_start_byte(b).is_some())
         && f.len() >= 2
         && f.last() == Some(&b'#')
         && decimals(&f[1..f.len() - 1], FRAME_FIELDS)

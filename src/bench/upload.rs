@@ -232,9 +232,11 @@ async fn check_stored(
 ) -> anyhow::Result<StoredCounts> {
     use sha2::Digest as _;
     let sha = crate::db::raw_logs::hex(&sha2::Sha256::digest(log));
+    // PostgreSQL sums BIGINTs as NUMERIC, which the Any driver does not read: hence the casts.
     let (evaluations, logs, intact, bytes): (i64, i64, i64, i64) = sqlx::query_as(
         "SELECT COUNT(*), COUNT(r.evaluation_id), \
-         COALESCE(SUM(CASE WHEN r.sha256 = $2 THEN 1 ELSE 0 END), 0), COALESCE(SUM(r.size_bytes), 0) \
+         CAST(COALESCE(SUM(CASE WHEN r.sha256 = $2 THEN 1 ELSE 0 END), 0) AS BIGINT), \
+         CAST(COALESCE(SUM(r.size_bytes), 0) AS BIGINT) \
          FROM evaluations e LEFT JOIN raw_logs r ON r.evaluation_id = e.id WHERE e.institution_id = $1",
     )
     .bind(institution)
@@ -253,7 +255,7 @@ async fn check_stored(
     let (broken,): (i64,) = sqlx::query_as(
         "SELECT COUNT(*) FROM raw_logs r JOIN evaluations e ON e.id = r.evaluation_id \
          WHERE e.institution_id = $1 AND r.stored_bytes <> \
-         (SELECT COALESCE(SUM(LENGTH(c.data)), 0) FROM raw_log_chunks c WHERE c.evaluation_id = r.evaluation_id)",
+         (SELECT CAST(COALESCE(SUM(LENGTH(c.data)), 0) AS BIGINT) FROM raw_log_chunks c WHERE c.evaluation_id = r.evaluation_id)",
     )
     .bind(institution)
     .fetch_one(db.pool())

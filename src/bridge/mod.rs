@@ -63,7 +63,6 @@ pub mod origin;
 mod port;
 mod socket;
 
-
 use std::io::{IsTerminal as _, Write as _};
 use std::net::SocketAddr;
 use std::time::Duration;
@@ -188,7 +187,12 @@ mod tests {
                 let fields = code
                     .match_indices("s.")
                     .filter(|(i, _)| !code[..*i].ends_with(word))
-                    .map(|(i, _)| code[i + 2..].chars().take_while(|&c| word(c) && c != '.').collect())
+                    .map(|(i, _)| {
+                        code[i + 2..]
+                            .chars()
+                            .take_while(|&c| word(c) && c != '.')
+                            .collect()
+                    })
                     .collect();
                 Some((kind.to_owned(), fields))
             })
@@ -203,7 +207,9 @@ mod tests {
             let sent = examples()
                 .into_iter()
                 .find(|s| s.kind() == kind)
-                .unwrap_or_else(|| panic!("the page handles `{kind}`, which the bridge never sends"));
+                .unwrap_or_else(|| {
+                    panic!("the page handles `{kind}`, which the bridge never sends")
+                });
             let json: serde_json::Value = serde_json::from_str(&sent.to_json()).unwrap();
             for field in fields {
                 assert!(
