@@ -174,25 +174,32 @@ mod tests {
     /// method), each with the fields it reads there (`s.field`).
     fn page_cases() -> Vec<(String, Vec<String>)> {
         let script = include_str!("../../static/js/evaluation/sources.js");
-        let start = script
-            .find("  status(s) {")
+        let (_, body) = script
+            .split_once("  status(s) {")
             .expect("the bridge source's status method");
-        let body = &script[start..];
-        let body = &body[..body.find("\n  }\n").expect("the end of the status method")];
+        let (body, _) = body
+            .split_once("\n  }\n")
+            .expect("the end of the status method");
         body.lines()
             .filter_map(|line| {
                 let rest = line.trim().strip_prefix("case '")?;
                 let (kind, code) = rest.split_once("':")?;
                 let word = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '.';
+                // `s.field`, not the end of a longer name such as `this.events.onState`.
                 let fields = code
-                    .match_indices("s.")
-                    .filter(|(i, _)| !code[..*i].ends_with(word))
-                    .map(|(i, _)| {
-                        code[i + 2..]
-                            .chars()
-                            .take_while(|&c| word(c) && c != '.')
-                            .collect()
+                    .split("s.")
+                    .scan("", |before, piece| {
+                        let field = (!before.ends_with(word)).then(|| {
+                            piece
+                                .chars()
+                                .take_while(|&c| word(c) && c != '.')
+                                .collect::<String>()
+                        });
+                        *before = piece;
+                        Some(field)
                     })
+                    .skip(1)
+                    .flatten()
                     .collect();
                 Some((kind.to_owned(), fields))
             })
