@@ -12,12 +12,14 @@
 
 pub mod dbs;
 pub mod problem;
+pub mod quality;
 pub mod text;
 mod upload;
 
 pub use bioglove_core::session::Methodology;
 pub use bioglove_core::{Limb, Placement};
 pub use problem::{FieldError, Problem, ProblemKind};
+pub use quality::Quality;
 pub use upload::{
     DEGREES_MAX, EvaluationUpload, MAX_ALGORITHM_LEN, MAX_CLIENT_VERSION_LEN, MAX_NOTES_CHARS,
     MAX_PATIENT_ID_BYTES, PERCENT_MAX,

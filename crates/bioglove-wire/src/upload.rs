@@ -67,6 +67,10 @@ pub struct EvaluationUpload {
     /// A rigidity trial of a deep brain stimulation session: the stimulation setting tried.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dbs: Option<crate::dbs::StimulationTrial>,
+    /// The recording's quality marks (how far to trust the angles); left out by clients that
+    /// do not compute them, and for evaluations recorded without them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quality: Option<crate::quality::Quality>,
 }
 
 impl EvaluationUpload {
@@ -127,6 +131,9 @@ impl EvaluationUpload {
         );
         if let Some(d) = &self.dbs {
             errors.extend(d.problems("dbs", uuid_problem));
+        }
+        if let Some(q) = &self.quality {
+            errors.extend(q.problems("quality"));
         }
         if errors.is_empty() {
             Ok(())
@@ -248,6 +255,30 @@ mod tests {
         );
         assert_eq!(u.maxima()[3], 82.25);
         assert_eq!(u.limb, Limb::Left);
+        assert_eq!(u.quality, None, "an older client's upload has no marks");
+    }
+
+    #[test]
+    fn quality_marks_are_checked_with_the_upload() {
+        let mut json = serde_json::to_value(upload()).unwrap();
+        json["quality"] = serde_json::json!({
+            "field_rejected_share": 0.2, "relative_heading_held_share": 0.1,
+            "frames_dropped": 4, "frames_dropped_share": 0.002, "mounting_calibrated": true,
+            "heading_held_share": 0.0, "angle_uncertainty_deg": 2.5
+        });
+        let mut u: EvaluationUpload = serde_json::from_value(json.clone()).unwrap();
+        assert_eq!(u.validate(), Ok(()));
+        assert_eq!(serde_json::to_value(&u).unwrap(), json, "round trip");
+        u.max_flexion = 190.0;
+        if let Some(q) = u.quality.as_mut() {
+            q.field_rejected_share = 1.5;
+        }
+        assert_eq!(
+            failing_fields(&u),
+            ["max_flexion", "quality.field_rejected_share"]
+        );
+        json["quality"]["extra"] = serde_json::json!(1);
+        assert!(serde_json::from_value::<EvaluationUpload>(json).is_err());
     }
 
     #[test]

@@ -128,6 +128,7 @@ pub fn patient_id_errors(patient_id: &str) -> Vec<FieldError> {
         methodology: Methodology::Active,
         notes: None,
         dbs: None,
+        quality: None,
         algorithm: "x".into(),
         client_version: "x".into(),
     };
@@ -360,6 +361,7 @@ impl Recorder {
     pub fn draft(&self, uuid: &str) -> EvaluationUpload {
         let done = self.session.finish(Methodology::Active, uuid);
         let r = done.record;
+        let quality = Some(done.quality.into());
         let method = self.session.setup().method.name();
         let filter = self.session.setup().filter.name();
         EvaluationUpload {
@@ -380,6 +382,7 @@ impl Recorder {
             methodology: r.methodology,
             notes: None,
             dbs: None,
+            quality,
             algorithm: format!("{filter}/{method}"),
             client_version: CLIENT_VERSION.to_owned(),
         }
@@ -477,6 +480,40 @@ mod tests {
         assert_eq!(fields, ["patient_id", "max_flexion"]);
         json["max_flexion"] = serde_json::Value::Null;
         assert_eq!(upload_errors(&json.to_string())[0].field, "body");
+    }
+
+    #[test]
+    fn the_draft_carries_the_sessions_quality_marks() {
+        let sim_config = |drop_probability| {
+            let mut c = SimConfig::ideal(5);
+            c.timing.drop_probability = drop_probability;
+            c
+        };
+        let scenario = Scenario::by_name("flexion_palm_down").unwrap();
+        let mut marks = Vec::new();
+        for drop in [0.0, 0.05] {
+            let sim = simulate(&scenario, &sim_config(drop)).unwrap();
+            let mut rec = Recorder::new(start(), 1_765_000_000_000).unwrap();
+            for n in &sim.notifications {
+                rec.push(&n.bytes, n.receive_t_s);
+            }
+            let draft = rec.draft("0b6f2d4e-3c1a-4f5e-9a7b-1c2d3e4f5a6b");
+            assert_eq!(draft.validate(), Ok(()));
+            let q = draft.quality.expect("the draft carries the marks");
+            // What the core computed, unchanged.
+            let core = rec.session.quality();
+            assert_eq!(q, bioglove_wire::Quality::from(core));
+            // The page runs no mounting calibration, and says so.
+            assert!(!q.mounting_calibrated);
+            assert!(q.angle_uncertainty_deg >= 5.0, "{q:?}");
+            let json = serde_json::to_value(&draft).unwrap();
+            assert_eq!(json["quality"]["mounting_calibrated"], false);
+            assert!(upload_errors(&json.to_string()).is_empty());
+            marks.push(q);
+        }
+        assert_eq!(marks[0].frames_dropped, 0);
+        assert!(marks[1].frames_dropped > 0, "{:?}", marks[1]);
+        assert!(marks[1].frames_dropped_share > 0.01 && marks[1].frames_dropped_share < 0.1);
     }
 
     #[test]
