@@ -71,6 +71,7 @@ pub fn to_wire(e: &evals::Evaluation, x: &Extras) -> Evaluation {
         algorithm: x.algorithm.clone().unwrap_or_else(|| UNKNOWN.into()),
         client_version: x.client_version.clone().unwrap_or_else(|| UNKNOWN.into()),
         dbs: x.dbs.as_ref().map(|(_, t)| t.clone()),
+        quality: e.quality,
     };
     Evaluation {
         upload,

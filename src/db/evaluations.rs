@@ -2,6 +2,7 @@
 
 use super::{Bind, Db, Where, bind_all, flag, is_unique_violation, like_pattern, now_ms};
 use crate::domain::{EvaluationRecord, Limb, Measure, Measures, Methodology};
+use bioglove_wire::Quality;
 use sha2::{Digest, Sha256};
 use sqlx::FromRow;
 use sqlx::Row as _;
@@ -48,6 +49,8 @@ pub struct Evaluation {
     pub raw_log_size: Option<i64>,
     /// When the row was stored (UTC ms).
     pub created_at: i64,
+    /// The recording's quality marks; `None` when it was recorded without them.
+    pub quality: Option<Quality>,
 }
 
 impl<'r> sqlx::FromRow<'r, AnyRow> for Evaluation {
@@ -69,8 +72,35 @@ impl<'r> sqlx::FromRow<'r, AnyRow> for Evaluation {
             institution_name: r.try_get("institution_name")?,
             raw_log_size: r.try_get("raw_log_size")?,
             created_at: r.try_get("created_at")?,
+            quality: quality_from_row(r)?,
         })
     }
+}
+
+/// The quality columns (migration 0009), in [`Quality`]'s field order, for `SELECT e.…`.
+pub(crate) const QUALITY_COLUMNS: &str = "e.quality_field_rejected_share, \
+    e.quality_relative_heading_held_share, e.quality_frames_dropped, \
+    e.quality_frames_dropped_share, e.quality_mounting_calibrated, e.quality_heading_held_share, \
+    e.quality_angle_uncertainty_deg";
+
+/// The marks of a row with [`QUALITY_COLUMNS`]; `None` when it has none (they are written all
+/// together, so the uncertainty stands for the set).
+pub(crate) fn quality_from_row(r: &AnyRow) -> Result<Option<Quality>, sqlx::Error> {
+    if r.try_get::<Option<f64>, _>("quality_angle_uncertainty_deg")?
+        .is_none()
+    {
+        return Ok(None);
+    }
+    let frames: i64 = r.try_get("quality_frames_dropped")?;
+    Ok(Some(Quality {
+        field_rejected_share: r.try_get("quality_field_rejected_share")?,
+        relative_heading_held_share: r.try_get("quality_relative_heading_held_share")?,
+        frames_dropped: frames.max(0) as u64,
+        frames_dropped_share: r.try_get("quality_frames_dropped_share")?,
+        mounting_calibrated: flag(r, "quality_mounting_calibrated")?,
+        heading_held_share: r.try_get("quality_heading_held_share")?,
+        angle_uncertainty_deg: r.try_get("quality_angle_uncertainty_deg")?,
+    }))
 }
 
 /// Reads a text column holding one of the core's lowercase names (`left`, `passive`).
@@ -98,10 +128,11 @@ static SELECT_EVAL: LazyLock<String> = LazyLock::new(|| {
     format!(
         "SELECT e.id, e.client_uuid, e.patient_id, e.recorded_at, e.limb, e.methodology, {}, \
          e.discarded, e.user_id, u.username, u.first_name, u.last_name, e.institution_id, \
-         i.name AS institution_name, r.size_bytes AS raw_log_size, e.created_at \
+         i.name AS institution_name, r.size_bytes AS raw_log_size, e.created_at, {} \
          FROM evaluations e JOIN users u ON u.id = e.user_id JOIN institutions i ON i.id = e.institution_id \
          LEFT JOIN raw_logs r ON r.evaluation_id = e.id",
-        measure_columns("e.")
+        measure_columns("e."),
+        QUALITY_COLUMNS
     )
 });
 

@@ -61,9 +61,11 @@ pub async fn insert(
         "INSERT INTO evaluations (client_uuid, user_id, institution_id, patient_id, recorded_at, limb, \
          methodology, max_flexion, max_extension, max_pronation, max_supination, max_radial_deviation, \
          max_ulnar_deviation, max_rigidity_improvement, discarded, created_at, sensor_position, notes, \
-         algorithm, client_version, date_time) \
+         algorithm, client_version, date_time, quality_field_rejected_share, \
+         quality_relative_heading_held_share, quality_frames_dropped, quality_frames_dropped_share, \
+         quality_mounting_calibrated, quality_heading_held_share, quality_angle_uncertainty_deg) \
          SELECT $1, u.id, u.institution_id, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, 0, $14, $15, \
-         $16, $17, $18, $19 FROM users u WHERE u.id = $2 AND u.institution_id IS NOT NULL RETURNING id",
+         $16, $17, $18, $19, $20, $21, $22, $23, $24, $25, $26 FROM users u WHERE u.id = $2 AND u.institution_id IS NOT NULL RETURNING id",
     )
     .bind(&u.uuid)
     .bind(user_id)
@@ -84,6 +86,24 @@ pub async fn insert(
     .bind(&u.algorithm)
     .bind(&u.client_version)
     .bind(&u.date_time);
+    let q = match &u.quality {
+        Some(m) => q
+            .bind(Some(m.field_rejected_share))
+            .bind(Some(m.relative_heading_held_share))
+            .bind(Some(i64::try_from(m.frames_dropped).unwrap_or(i64::MAX)))
+            .bind(Some(m.frames_dropped_share))
+            .bind(Some(i64::from(m.mounting_calibrated)))
+            .bind(Some(m.heading_held_share))
+            .bind(Some(m.angle_uncertainty_deg)),
+        None => q
+            .bind(None::<f64>)
+            .bind(None::<f64>)
+            .bind(None::<i64>)
+            .bind(None::<f64>)
+            .bind(None::<i64>)
+            .bind(None::<f64>)
+            .bind(None::<f64>),
+    };
     let row: Result<Option<(i64,)>, sqlx::Error> = match tx.as_mut() {
         Some(tx) => q.fetch_optional(&mut **tx).await,
         None => q.fetch_optional(db.pool()).await,

@@ -10,6 +10,7 @@ mod evaluations;
 mod fault;
 mod openapi;
 mod preferences;
+mod quality;
 mod raw_logs;
 mod sessions;
 mod visibility;
