@@ -241,6 +241,7 @@ mod tests {
             at_ms: at,
             value: v,
             methodology: Methodology::Active,
+            uncertainty_deg: None,
         };
         let h = MeasureHistory {
             measure: Measure::Flexion,

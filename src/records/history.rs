@@ -17,6 +17,8 @@ pub struct Point {
     pub value: f64,
     /// How it was measured.
     pub methodology: Methodology,
+    /// The evaluation's angle uncertainty (its quality marks), degrees; `None` without marks.
+    pub uncertainty_deg: Option<f64>,
 }
 
 /// What a difference between two evaluations means.
@@ -45,6 +47,10 @@ pub struct Change {
     pub to: Point,
     /// `to - from`.
     pub delta: f64,
+    /// The minimal detectable change it was judged by, degrees (`None`: no cited one).
+    pub mdc: Option<f64>,
+    /// Whether `mdc` came from both evaluations' uncertainties rather than the cited figure.
+    pub mdc_from_marks: bool,
     /// Whether it is a change.
     pub verdict: Verdict,
 }
@@ -77,9 +83,21 @@ pub struct MeasureHistory {
     pub contralateral: Option<Contralateral>,
 }
 
-/// What a difference of `delta` is for `measure`.
-pub fn verdict(measure: Measure, delta: f64) -> Verdict {
-    match reference::mdc(measure) {
+/// The minimal detectable change for a difference of `measure` between `from` and `to`, and
+/// whether it comes from their own uncertainties: from both evaluations' angle uncertainties
+/// when both have quality marks ([`reference::mdc95`]), else the cited figure; `None` where
+/// there is no cited one (rigidity improvement), whatever the marks say about the angles.
+pub fn mdc_between(measure: Measure, from: &Point, to: &Point) -> Option<(f64, bool)> {
+    let cited = reference::mdc(measure)?;
+    Some(match (from.uncertainty_deg, to.uncertainty_deg) {
+        (Some(a), Some(b)) => (reference::mdc95(a, b), true),
+        _ => (cited, false),
+    })
+}
+
+/// What a difference of `delta` is against the minimal detectable change `mdc`.
+pub fn verdict(mdc: Option<f64>, delta: f64) -> Verdict {
+    match mdc {
         None => Verdict::NoMdc,
         Some(mdc) if delta > mdc => Verdict::Increased,
         Some(mdc) if delta < -mdc => Verdict::Decreased,
@@ -101,6 +119,7 @@ pub fn of_measure(measure: Measure, evals: &[Evaluation]) -> MeasureHistory {
                     at_ms: e.recorded_at,
                     value,
                     methodology: e.methodology,
+                    uncertainty_deg: e.quality.map(|q| q.angle_uncertainty_deg),
                 })
             })
             .collect()
@@ -112,13 +131,16 @@ pub fn of_measure(measure: Measure, evals: &[Evaluation]) -> MeasureHistory {
             let same: Vec<&Point> = series.iter().filter(|p| p.methodology == m).collect();
             for pair in same.windows(2) {
                 let delta = pair[1].value - pair[0].value;
+                let mdc = mdc_between(measure, pair[0], pair[1]);
                 changes.push(Change {
                     limb,
                     methodology: m,
                     from: pair[0].clone(),
                     to: pair[1].clone(),
                     delta,
-                    verdict: verdict(measure, delta),
+                    mdc: mdc.map(|m| m.0),
+                    mdc_from_marks: mdc.is_some_and(|m| m.1),
+                    verdict: verdict(mdc.map(|m| m.0), delta),
                 });
             }
         }
@@ -152,13 +174,36 @@ pub fn of_measure(measure: Measure, evals: &[Evaluation]) -> MeasureHistory {
 mod tests {
     use super::*;
 
+    fn point(uncertainty_deg: Option<f64>) -> Point {
+        Point {
+            evaluation_id: 1,
+            at_ms: 0,
+            value: 50.0,
+            methodology: Methodology::Active,
+            uncertainty_deg,
+        }
+    }
+
     #[test]
     fn a_change_is_one_only_beyond_the_mdc() {
-        let mdc = reference::MDC_DEG;
-        assert_eq!(verdict(Measure::Flexion, mdc + 0.5), Verdict::Increased);
-        assert_eq!(verdict(Measure::Flexion, -(mdc + 0.5)), Verdict::Decreased);
-        assert_eq!(verdict(Measure::Flexion, mdc - 0.5), Verdict::WithinError);
-        assert_eq!(verdict(Measure::Flexion, mdc), Verdict::WithinError);
-        assert_eq!(verdict(Measure::RigidityImprovement, 30.0), Verdict::NoMdc);
+        let mdc = Some(reference::MDC_DEG);
+        assert_eq!(verdict(mdc, 12.5), Verdict::Increased);
+        assert_eq!(verdict(mdc, -12.5), Verdict::Decreased);
+        assert_eq!(verdict(mdc, 11.5), Verdict::WithinError);
+        assert_eq!(verdict(mdc, 12.0), Verdict::WithinError);
+        assert_eq!(verdict(None, 30.0), Verdict::NoMdc);
+    }
+
+    #[test]
+    fn the_mdc_comes_from_both_uncertainties_or_the_cited_figure() {
+        let (good, fair, none) = (point(Some(1.0)), point(Some(3.0)), point(None));
+        let (m, own) = mdc_between(Measure::Flexion, &good, &fair).unwrap();
+        assert!(own && (m - 1.96 * 10f64.sqrt()).abs() < 1e-12, "{m}");
+        // One evaluation without marks: the cited figure.
+        assert_eq!(
+            mdc_between(Measure::Flexion, &good, &none),
+            Some((reference::MDC_DEG, false))
+        );
+        assert_eq!(mdc_between(Measure::RigidityImprovement, &good, &fair), None);
     }
 }

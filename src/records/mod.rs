@@ -6,6 +6,7 @@
 //! - [`reference`]: normal and functional ranges and the minimal detectable change, cited;
 //! - [`history`]: a patient's series, changes and limb-to-limb percentages;
 //! - [`chart`]: the trend chart as SVG;
+//! - [`quality`]: an evaluation's quality marks in a clinician's words, with doubt marks;
 //! - [`report`]: the printed report's lines (maximum, % of target, reference ranges);
 //! - [`session`]: a DBS session's trials ranked, and improvement against amplitude;
 //! - [`research`]: the administrators' pseudonymised archive with raw logs and a dictionary.
@@ -14,6 +15,7 @@ pub mod chart;
 pub mod csv;
 pub mod export;
 pub mod history;
+pub mod quality;
 pub mod reference;
 pub mod report;
 pub mod research;

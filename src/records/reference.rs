@@ -55,13 +55,30 @@ pub const MDC_SOURCE: &str = "Reissner et al. 2019";
 /// Minimal detectable change of a maximum angle, degrees (see the module docs).
 pub const MDC_DEG: f64 = 12.0;
 
+/// The source of [`mdc95`].
+pub const MDC_FROM_SEM_SOURCE: &str = "Weir 2005";
+
+/// The minimal detectable change (95 % confidence) between two measurements whose standard
+/// errors of measurement are `sem_a` and `sem_b`, degrees.
+///
+/// Weir (2005) gives MDC95 = 1.96 · √2 · SEM: the difference of two measurements, each with
+/// error SEM, has a standard deviation of √2 · SEM, and 1.96 of those bound 95 % of the
+/// differences that error alone produces. With two evaluations of different quality the
+/// errors are still independent, so the difference's standard deviation is √(SEM_a² + SEM_b²),
+/// which is √2 · SEM when they are equal. An evaluation's angle uncertainty (its quality marks'
+/// one-standard-deviation estimate of the angle error) stands in for its SEM.
+pub fn mdc95(sem_a: f64, sem_b: f64) -> f64 {
+    1.96 * sem_a.hypot(sem_b)
+}
+
 /// Full citations, as the pages list them.
-pub const CITATIONS: [&str; 5] = [
+pub const CITATIONS: [&str; 6] = [
     "American Academy of Orthopaedic Surgeons. Joint Motion: Method of Measuring and Recording. 1965; Greene WB, Heckman JD (eds). The Clinical Measurement of Joint Motion. AAOS, 1994.",
     "Ryu J, Cooney WP, Askew LJ, An KN, Chao EY. Functional ranges of motion of the wrist joint. J Hand Surg Am 1991;16(3):409–419.",
     "Palmer AK, Werner FW, Murphy D, Glisson R. Functional wrist motion: a biomechanical study. J Hand Surg Am 1985;10(1):39–46.",
     "Morrey BF, Askew LJ, Chao EY. A biomechanical study of normal functional elbow motion. J Bone Joint Surg Am 1981;63(6):872–877.",
     "Reissner L, Fischer G, List R, Taylor WR, Giovanoli P, Calcagni M. Minimal detectable difference of the finger and wrist range of motion: comparison of goniometry and 3D motion analysis. J Orthop Surg Res 2019;14:173.",
+    "Weir JP. Quantifying test-retest reliability using the intraclass correlation coefficient and the SEM. J Strength Cond Res 2005;19(1):231–240.",
 ];
 
 const fn c(deg: f64, source: &'static str) -> Cited {
@@ -109,5 +126,13 @@ mod tests {
         // Ryu et al. found more ulnar deviation in daily tasks than the AAOS norm gives.
         let ulnar = of(Measure::UlnarDeviation).unwrap();
         assert!(ulnar.functional.deg > ulnar.normal.deg);
+    }
+
+    #[test]
+    fn mdc_from_two_sems_is_weirs_formula() {
+        // Equal errors: 1.96 · √2 · SEM.
+        assert!((mdc95(3.0, 3.0) - 1.96 * 2f64.sqrt() * 3.0).abs() < 1e-12);
+        // Unequal ones add in quadrature: 1.96 · 5 for 3 and 4.
+        assert!((mdc95(3.0, 4.0) - 9.8).abs() < 1e-12);
     }
 }

@@ -95,7 +95,9 @@ pub struct History {
     pub truncated: bool,
     pub mdc: f64,
     pub mdc_source: &'static str,
-    pub citations: [&'static str; 5],
+    /// The source of the minimal detectable change from two evaluations' uncertainties.
+    pub mdc_marks_source: &'static str,
+    pub citations: [&'static str; 6],
     pub measures: [Measure; Measure::COUNT],
 }
 
@@ -113,16 +115,40 @@ pub struct PatientPage {
     pub h: History,
 }
 
+/// `(beyond ±X°…)`: the minimal detectable change a change was judged by.
+fn beyond(c: &history::Change, unit: &str) -> String {
+    match (c.mdc, c.mdc_from_marks) {
+        (Some(mdc), true) => {
+            format!(" (beyond ±{mdc:.1}{unit}, from both evaluations' uncertainty)")
+        }
+        (Some(mdc), false) => format!(" (beyond ±{mdc}{unit})"),
+        (None, _) => String::new(),
+    }
+}
+
 fn change_line(m: Measure, c: &history::Change) -> ChangeLine {
     let unit = m.unit().symbol();
     let (class, text) = match c.verdict {
-        Verdict::Increased => ("increased", format!("increased by {:.1}{unit}", c.delta)),
-        Verdict::Decreased => ("decreased", format!("decreased by {:.1}{unit}", -c.delta)),
+        Verdict::Increased => (
+            "increased",
+            format!("increased by {:.1}{unit}{}", c.delta, beyond(c, unit)),
+        ),
+        Verdict::Decreased => (
+            "decreased",
+            format!("decreased by {:.1}{unit}{}", -c.delta, beyond(c, unit)),
+        ),
+        Verdict::WithinError if c.mdc_from_marks => (
+            "within",
+            format!(
+                "within measurement error (±{:.1}{unit}, from both evaluations' uncertainty)",
+                c.mdc.unwrap_or_default()
+            ),
+        ),
         Verdict::WithinError => (
             "within",
             format!(
                 "within measurement error (±{}{unit})",
-                reference::mdc(m).unwrap_or_default()
+                c.mdc.unwrap_or_default()
             ),
         ),
         Verdict::NoMdc => ("plain", "no minimal detectable change is known".to_owned()),
@@ -240,6 +266,7 @@ pub async fn load(
         sections,
         mdc: reference::MDC_DEG,
         mdc_source: reference::MDC_SOURCE,
+        mdc_marks_source: reference::MDC_FROM_SEM_SOURCE,
         citations: reference::CITATIONS,
         measures: Measure::ALL,
     })

@@ -6,7 +6,7 @@
 use super::evaluations::visible;
 use super::path_id;
 use super::patients::{self, History, PatientQuery};
-use crate::db::{preferences, uploads};
+use crate::db::{evaluations, preferences, uploads};
 use crate::records::reference;
 use crate::records::report::{self, MeasureRow};
 use crate::web::auth::extractors::Signed;
@@ -84,8 +84,12 @@ struct EvaluationReport {
     dbs: String,
     rows: Vec<MeasureRow>,
     targets_are_defaults: bool,
+    /// The quality marks in words; `None`: recorded without them.
+    quality: Option<crate::records::quality::Shown>,
+    /// The angles over the evaluation (SVG), as on the detail page.
+    chart: Option<String>,
     printed: String,
-    citations: [&'static str; 5],
+    citations: [&'static str; 6],
 }
 
 async fn evaluation_report(
@@ -97,6 +101,8 @@ async fn evaluation_report(
     let id = path_id(&id)?;
     let (_, e) = visible(&state, &me, id).await?;
     let extras = uploads::extras(&state.db, &[id]).await?.remove(&id);
+    let raw = evaluations::raw_log_info(&state.db, id).await?;
+    let chart = super::evaluations::chart_of(&state, id, e.limb, raw.as_ref()).await?;
     // The recording clinician's targets: the report reads the same whoever prints it.
     let saved = preferences::get(&state.db, e.user_id).await?;
     let text = |v: Option<String>| v.unwrap_or_default();
@@ -116,6 +122,8 @@ async fn evaluation_report(
         self_url: format!("/evaluations/{id}/report"),
         rows: report::rows(&e.measures, &saved.unwrap_or_default()),
         targets_are_defaults: saved.is_none(),
+        quality: crate::records::quality::shown(e.quality.as_ref()),
+        chart,
         institution: e.institution_name.clone(),
         patient_url: patients::url(e.institution_id, &e.patient_id),
         when: views::display_utc(e.recorded_at),

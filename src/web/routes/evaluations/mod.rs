@@ -4,7 +4,7 @@
 //! - [`query`]: the filter as the query string sends it;
 //! - [`views`]: the table, its rows and the pages;
 //! - [`admin`]: the administrators' table, re-validation and deletion;
-//! - [`angle_chart`]: the detail page's chart of the angles, from the stored raw log;
+//! - [`angle_chart`]: the chart of the angles (detail page and report), from the stored raw log;
 //! - [`export`]: the tables as CSV;
 //! - [`record`]: the evaluation page, where a new evaluation is measured.
 
@@ -124,23 +124,7 @@ async fn detail(
     let id = path_id(&id)?;
     let (_, e) = visible(&state, &me, id).await?;
     let raw = evals::raw_log_info(&state.db, id).await?;
-    let chart = match &raw {
-        Some(r) if r.size_bytes as usize <= angle_chart::MAX_CHART_LOG_BYTES => {
-            match evals::raw_log(&state.db, id).await? {
-                Some(log) => {
-                    let limb = e.limb;
-                    tokio::task::spawn_blocking(move || {
-                        angle_chart::angle_chart_svg(&log.content, limb)
-                    })
-                    .await
-                    .ok()
-                    .flatten()
-                }
-                None => None,
-            }
-        }
-        _ => None,
-    };
+    let chart = chart_of(&state, id, e.limb, raw.as_ref()).await?;
     let extras = uploads::extras(&state.db, &[id])
         .await?
         .remove(&id)
@@ -150,6 +134,30 @@ async fn detail(
     page.dbs = dbs.map(|(session, t)| (session, views::setting_text(&t)));
     page.chart = chart;
     Ok(render(&page))
+}
+
+/// The chart of the angles over evaluation `id` from its raw log `raw` (the detail page and the
+/// report): `None` without a log, with one in another format, or one too large to replay on a
+/// page view.
+pub async fn chart_of(
+    state: &AppState,
+    id: i64,
+    limb: crate::domain::Limb,
+    raw: Option<&evals::RawLogInfo>,
+) -> Result<Option<String>, AppError> {
+    if !raw.is_some_and(|r| r.size_bytes as usize <= angle_chart::MAX_CHART_LOG_BYTES) {
+        return Ok(None);
+    }
+    let Some(log) = evals::raw_log(&state.db, id).await? else {
+        return Ok(None);
+    };
+    // Replaying an hour of frames takes a while: off the async workers.
+    Ok(
+        tokio::task::spawn_blocking(move || angle_chart::angle_chart_svg(&log.content, limb))
+            .await
+            .ok()
+            .flatten(),
+    )
 }
 
 async fn back_to_detail(Path(id): Path<String>) -> Result<Response, AppError> {

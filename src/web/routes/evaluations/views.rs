@@ -5,6 +5,7 @@ use crate::db::evaluations::{Evaluation, RawLogInfo};
 use crate::db::uploads::Extras;
 use crate::db::users::User;
 use crate::domain::{ByMeasure, Limb, Measure, Methodology};
+use crate::records::quality;
 use crate::web::context::Ctx;
 use crate::web::error::render;
 use crate::web::routes::paging::{Page, Pager};
@@ -198,6 +199,8 @@ pub struct DetailPage {
     pub dbs: Option<(i64, String)>,
     /// The angles over the evaluation (SVG), when its raw log can be replayed.
     pub chart: Option<String>,
+    /// The quality marks in words; `None`: recorded without them.
+    pub quality: Option<quality::Shown>,
 }
 
 /// A stimulation setting in words.
@@ -249,6 +252,7 @@ impl DetailPage {
             admin: me.is_admin,
             dbs: None,
             chart: None,
+            quality: quality::shown(e.quality.as_ref()),
             ctx,
             e,
         }
