@@ -441,3 +441,51 @@ pub fn head(s: &str, max_bytes: usize) -> &str {
     }
     s.get(..end).unwrap_or_default()
 }
+
+/// Plants quality marks on a stored evaluation, in the columns an upload with them fills.
+pub async fn set_quality(db: &Db, id: i64, q: &bioglove_wire::Quality) {
+    sqlx::query(
+        "UPDATE evaluations SET quality_field_rejected_share = $1, \
+         quality_relative_heading_held_share = $2, quality_frames_dropped = $3, \
+         quality_frames_dropped_share = $4, quality_mounting_calibrated = $5, \
+         quality_heading_held_share = $6, quality_angle_uncertainty_deg = $7 WHERE id = $8",
+    )
+    .bind(q.field_rejected_share)
+    .bind(q.relative_heading_held_share)
+    .bind(q.frames_dropped as i64)
+    .bind(q.frames_dropped_share)
+    .bind(i64::from(q.mounting_calibrated))
+    .bind(q.heading_held_share)
+    .bind(q.angle_uncertainty_deg)
+    .bind(id)
+    .execute(db.pool())
+    .await
+    .unwrap();
+}
+
+/// Marks of a clean, calibrated recording with the given uncertainty.
+pub fn clean_quality(angle_uncertainty_deg: f64) -> bioglove_wire::Quality {
+    bioglove_wire::Quality {
+        field_rejected_share: 0.02,
+        relative_heading_held_share: 0.0,
+        frames_dropped: 2,
+        frames_dropped_share: 0.0008,
+        mounting_calibrated: true,
+        heading_held_share: 0.0,
+        angle_uncertainty_deg,
+    }
+}
+
+/// Attaches the simulator's raw log of `scenario` (one the core can replay, so the pages chart
+/// it) to a stored evaluation without one.
+pub async fn attach_sim_raw_log(db: &Db, id: i64, scenario: &str) {
+    let sim = bioglove_sim::simulate(
+        &bioglove_sim::Scenario::by_name(scenario).expect("a scenario"),
+        &bioglove_sim::SimConfig::ideal(2),
+    )
+    .unwrap();
+    let mut conn = db.pool().acquire().await.unwrap();
+    bioglove::db::raw_logs::insert_bytes(&mut conn, id, "SIM 14122026 101500", &sim.raw_log())
+        .await
+        .unwrap();
+}

@@ -18,6 +18,7 @@ mod evaluation_page;
 mod import_thesis;
 mod input;
 mod patient_history;
+mod quality_marks;
 mod records_export;
 mod reports;
 mod research_export;

@@ -1,5 +1,5 @@
 //! Printable reports: one evaluation (maxima, % of the clinician's targets, reference ranges,
-//! notes) and a patient's history, over HTTP on both engines; and in headless Chromium, printed
+//! quality marks, the angle chart, notes) and a patient's history, over HTTP on both engines; and in headless Chromium, printed
 //! to PDF on A4 and US Letter (screenshots and PDFs kept as artifacts).
 
 use crate::chrome::{Browser, screenshots, sign_in};
@@ -11,7 +11,8 @@ use fantoccini::wd::{PrintConfiguration, PrintSize};
 
 const DAY: i64 = 86_400_000;
 
-/// A patient with a few evaluations of both limbs; the last has notes. Returns its ids.
+/// A patient with a few evaluations of both limbs; the last has notes, quality marks with doubts
+/// and a replayable raw log (the longest report: marks and the angle chart). Returns its ids.
 async fn plant(app: &TestApp, f: &Fixture) -> Vec<i64> {
     let t0 = 1_762_000_000_000;
     let mut ids = vec![];
@@ -43,6 +44,16 @@ async fn plant(app: &TestApp, f: &Fixture) -> Vec<i64> {
         .execute(app.db.pool())
         .await
         .unwrap();
+    let doubtful = bioglove_wire::Quality {
+        field_rejected_share: 0.3,
+        frames_dropped: 120,
+        frames_dropped_share: 0.07,
+        mounting_calibrated: false,
+        angle_uncertainty_deg: 12.0,
+        ..clean_quality(1.0)
+    };
+    set_quality(&app.db, ids[3], &doubtful).await;
+    attach_sim_raw_log(&app.db, ids[3], "flexion_palm_down").await;
     ids
 }
 
@@ -91,6 +102,9 @@ async fn reports_state_what_the_clinician_needs(app: &TestApp) {
         "&#60;b&#62;not bold&#60;/b&#62;",
         "J Bone Joint Surg Am 1981",
         "href=\"/evaluations/",
+        "<th scope=\"row\">Magnetic field rejected</th><td>30 % of the time</td>",
+        "Check before relying on these angles: 3 of the marks below are flagged.",
+        "class=\"angle-chart\"",
     ] {
         assert!(
             b.contains(expected),
@@ -208,7 +222,8 @@ async fn reports_print_to_pdf_on_a4_and_letter() {
         assert!(pdf.starts_with(b"%PDF"));
         std::fs::write(shots.join(format!("8-evaluation-report-{paper}.pdf")), &pdf).unwrap();
         let boxes = media_boxes(&pdf);
-        // One evaluation fits on one page of either paper.
+        // One evaluation, with its quality marks and angle chart, fits on one page of either
+        // paper.
         assert_eq!(boxes.len(), 1, "{paper}: {boxes:?}");
         let (w, h) = boxes[0];
         assert!(

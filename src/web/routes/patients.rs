@@ -119,7 +119,7 @@ pub struct PatientPage {
 fn beyond(c: &history::Change, unit: &str) -> String {
     match (c.mdc, c.mdc_from_marks) {
         (Some(mdc), true) => {
-            format!(" (beyond ±{mdc:.1}{unit}, from both evaluations' uncertainty)")
+            format!(" (beyond ±{mdc:.1}{unit}, from the uncertainty of both evaluations)")
         }
         (Some(mdc), false) => format!(" (beyond ±{mdc}{unit})"),
         (None, _) => String::new(),
@@ -140,7 +140,7 @@ fn change_line(m: Measure, c: &history::Change) -> ChangeLine {
         Verdict::WithinError if c.mdc_from_marks => (
             "within",
             format!(
-                "within measurement error (±{:.1}{unit}, from both evaluations' uncertainty)",
+                "within measurement error (±{:.1}{unit}, from the uncertainty of both evaluations)",
                 c.mdc.unwrap_or_default()
             ),
         ),
