@@ -204,6 +204,9 @@ mod tests {
             mdc_between(Measure::Flexion, &good, &none),
             Some((reference::MDC_DEG, false))
         );
-        assert_eq!(mdc_between(Measure::RigidityImprovement, &good, &fair), None);
+        assert_eq!(
+            mdc_between(Measure::RigidityImprovement, &good, &fair),
+            None
+        );
     }
 }

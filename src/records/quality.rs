@@ -44,8 +44,8 @@ pub fn lines(q: &Quality) -> Vec<MarkLine> {
     let doubt = |bad: bool, why: &'static str| bad.then_some(why);
     vec![
         MarkLine {
-            label: "Angle uncertainty",
-            value: format!("± {:.0}° (estimated, one standard deviation)", q.angle_uncertainty_deg),
+            label: "Angle uncertainty (estimated, 1 SD)",
+            value: format!("± {:.0}°", q.angle_uncertainty_deg),
             doubt: doubt(
                 q.angle_uncertainty_deg > UNCERTAINTY_DOUBT_DEG,
                 "all angles may be off by more than 10°",
@@ -56,7 +56,7 @@ pub fn lines(q: &Quality) -> Vec<MarkLine> {
             value: if q.mounting_calibrated {
                 "done".into()
             } else {
-                "not done (included in the uncertainty)".into()
+                "not done".into()
             },
             doubt: None,
         },
@@ -77,7 +77,7 @@ pub fn lines(q: &Quality) -> Vec<MarkLine> {
             ),
         },
         MarkLine {
-            label: "Pronation reference held (forearm near vertical)",
+            label: "Pronation reference held (vertical forearm)",
             value: format!("{} of the poses", percent(q.heading_held_share)),
             doubt: doubt(
                 q.heading_held_share > HEADING_HELD_DOUBT,
@@ -86,11 +86,7 @@ pub fn lines(q: &Quality) -> Vec<MarkLine> {
         },
         MarkLine {
             label: "Frames lost",
-            value: format!(
-                "{} ({})",
-                q.frames_dropped,
-                percent(q.frames_dropped_share)
-            ),
+            value: format!("{} ({})", q.frames_dropped, percent(q.frames_dropped_share)),
             doubt: doubt(
                 q.frames_dropped_share > FRAMES_DROPPED_DOUBT,
                 "a short peak may have been missed",
@@ -144,11 +140,11 @@ mod tests {
         assert_eq!(
             text,
             [
-                "Angle uncertainty: ± 3° (estimated, one standard deviation)",
+                "Angle uncertainty (estimated, 1 SD): ± 3°",
                 "Mounting calibration: done",
                 "Magnetic field rejected: 12 % of the time",
                 "Hand–forearm heading from the wrist model: 0 % of the poses",
-                "Pronation reference held (forearm near vertical): 0 % of the poses",
+                "Pronation reference held (vertical forearm): 0 % of the poses",
                 "Frames lost: 3 (0.1 %)",
             ]
         );
@@ -163,7 +159,7 @@ mod tests {
         };
         let s = shown(Some(&bad)).unwrap();
         assert_eq!(s.doubts, 5, "every mark over its threshold");
-        assert!(s.lines[1].value.starts_with("not done"));
+        assert_eq!(s.lines[1].value, "not done");
         // At the thresholds themselves, no doubt yet.
         let edge = Quality {
             field_rejected_share: FIELD_REJECTED_DOUBT,

@@ -39,8 +39,15 @@ async fn the_openapi_document_matches_the_router() {
     assert!(doc["components"]["securitySchemes"].get("bearer").is_some());
     // The quality marks: documented field by field, and optional in the upload.
     let quality = &doc["components"]["schemas"]["Quality"];
-    for field in ["field_rejected_share", "mounting_calibrated", "angle_uncertainty_deg"] {
-        assert!(quality["properties"].get(field).is_some(), "{field}: {quality}");
+    for field in [
+        "field_rejected_share",
+        "mounting_calibrated",
+        "angle_uncertainty_deg",
+    ] {
+        assert!(
+            quality["properties"].get(field).is_some(),
+            "{field}: {quality}"
+        );
     }
     let upload = &doc["components"]["schemas"]["EvaluationUpload"];
     assert!(upload["properties"].get("quality").is_some(), "{upload}");

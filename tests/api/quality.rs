@@ -35,9 +35,7 @@ async fn quality_marks_are_stored_returned_and_part_of_the_retry(app: &TestApp) 
     assert_eq!(
         count(
             app,
-            &format!(
-                "SELECT quality_frames_dropped FROM evaluations WHERE client_uuid = '{uuid}'"
-            )
+            &format!("SELECT quality_frames_dropped FROM evaluations WHERE client_uuid = '{uuid}'")
         )
         .await,
         17
@@ -138,8 +136,14 @@ async fn invalid_quality_marks_are_refused_and_store_nothing(app: &TestApp) {
     for (body, mentions) in [
         (with("frames_dropped", json!(-1)), "frames_dropped"),
         (with("frames_dropped", json!(1.5)), "frames_dropped"),
-        (with("mounting_calibrated", json!("yes")), "mounting_calibrated"),
-        (with("field_rejected_share", json!("0.1")), "field_rejected_share"),
+        (
+            with("mounting_calibrated", json!("yes")),
+            "mounting_calibrated",
+        ),
+        (
+            with("field_rejected_share", json!("0.1")),
+            "field_rejected_share",
+        ),
         (missing, "angle_uncertainty_deg"),
         (unknown, "unknown field `score`"),
         (not_object, "quality"),

@@ -21,7 +21,12 @@ fn marks_section(body: &str) -> &str {
 }
 
 /// Uploads an evaluation with `quality` through the API with `c`'s browser session; its id.
-async fn upload_with(app: &TestApp, c: &mut TestClient, patient: &str, quality: serde_json::Value) -> i64 {
+async fn upload_with(
+    app: &TestApp,
+    c: &mut TestClient,
+    patient: &str,
+    quality: serde_json::Value,
+) -> i64 {
     let uuid = uuid::Uuid::new_v4().to_string();
     let body = json!({
         "uuid": uuid, "patient_id": patient, "date_time": "2026-12-16T10:20:30+01:00",
@@ -80,14 +85,14 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
         assert_eq!(page.status, 200, "{path}");
         let q = marks_section(&page.body);
         for shown in [
-            "<th scope=\"row\">Angle uncertainty</th><td>± 6° (estimated, one standard deviation)</td><td></td>",
-            "<th scope=\"row\">Mounting calibration</th><td>not done (included in the uncertainty)</td><td></td>",
+            "<th scope=\"row\">Angle uncertainty (estimated, 1 SD)</th><td>± 6°</td><td></td>",
+            "<th scope=\"row\">Mounting calibration</th><td>not done</td><td></td>",
             "<tr class=\"doubt\"><th scope=\"row\">Magnetic field rejected</th><td>34 % of the time</td>",
-            "doubtful: pronation and supination may have drifted",
+            "</span> pronation and supination may have drifted</strong>",
             "<td>240 (6.0 %)</td>",
-            "doubtful: a short peak may have been missed",
+            "</span> a short peak may have been missed</strong>",
             "<td>10 % of the poses</td><td></td>",
-            "Check before relying on these angles: 2 of the marks below are flagged.",
+            "2 of 6 marks flagged: check before relying on the angles.",
         ] {
             assert!(q.contains(shown), "{path}: {shown:?} in {q}");
         }
@@ -99,13 +104,17 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
         );
         assert!(maxima < marks, "{path}");
         // The angle chart from the stored raw log, on the page and the report alike.
-        assert_eq!(page.body.matches("class=\"angle-chart\"").count(), 1, "{path}");
+        assert_eq!(
+            page.body.matches("class=\"angle-chart\"").count(),
+            1,
+            "{path}"
+        );
     }
 
     // A clean, calibrated recording: no doubt marks.
     let page = a1.get(&format!("/evaluations/{clean}")).await;
     let q = marks_section(&page.body);
-    assert!(q.contains("<td>± 1° (estimated, one standard deviation)</td>"), "{q}");
+    assert!(q.contains("(estimated, 1 SD)</th><td>± 1°</td>"), "{q}");
     assert!(q.contains("<th scope=\"row\">Mounting calibration</th><td>done</td>"));
     assert!(q.contains("<td>2.0 % of the time</td>"), "{q}");
     assert!(!q.contains("doubt"), "{q}");
@@ -121,7 +130,9 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
         assert!(!q.contains("<table"), "{path}");
     }
     // The report has no chart without a replayable raw log.
-    let report = a1.get(&format!("/evaluations/{}/report", f.eval_a1[0])).await;
+    let report = a1
+        .get(&format!("/evaluations/{}/report", f.eval_a1[0]))
+        .await;
     assert!(!report.body.contains("class=\"angle-chart\""));
 }
 on_both_engines!(
@@ -190,10 +201,16 @@ async fn the_patient_page_judges_changes_by_the_evaluations_uncertainty(app: &Te
     }
     // The page says how the MDC is chosen, and cites it.
     assert!(page.body.contains("MDC95 = 1.96 · √(u₁² + u₂²), Weir 2005"));
-    assert!(page.body.contains("Weir JP. Quantifying test-retest reliability"));
+    assert!(
+        page.body
+            .contains("Weir JP. Quantifying test-retest reliability")
+    );
     // The printed history judges the same way.
     let report = a1
-        .get(&format!("/patient/report?institution={}&id=MDC-1", f.inst_a))
+        .get(&format!(
+            "/patient/report?institution={}&id=MDC-1",
+            f.inst_a
+        ))
         .await;
     assert!(
         report
@@ -230,8 +247,14 @@ async fn pages_with_quality_marks_are_accessible() {
     c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
     sign_in(&c, "a1").await;
     for (path, name) in [
-        (format!("/evaluations/{id}"), "evaluation detail with quality marks"),
-        (format!("/evaluations/{id}/report"), "evaluation report with quality marks"),
+        (
+            format!("/evaluations/{id}"),
+            "evaluation detail with quality marks",
+        ),
+        (
+            format!("/evaluations/{id}/report"),
+            "evaluation report with quality marks",
+        ),
         (
             format!("/evaluations/{}", f.eval_a1[2]),
             "evaluation detail without quality marks",

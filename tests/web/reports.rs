@@ -103,7 +103,7 @@ async fn reports_state_what_the_clinician_needs(app: &TestApp) {
         "J Bone Joint Surg Am 1981",
         "href=\"/evaluations/",
         "<th scope=\"row\">Magnetic field rejected</th><td>30 % of the time</td>",
-        "Check before relying on these angles: 3 of the marks below are flagged.",
+        "3 of 6 marks flagged: check before relying on the angles.",
         "class=\"angle-chart\"",
     ] {
         assert!(
