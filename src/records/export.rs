@@ -39,6 +39,7 @@ pub fn columns() -> Vec<String> {
         ]
         .map(str::to_owned),
     );
+    c.extend(super::quality::CSV_COLUMNS.map(|(name, _)| name.to_owned()));
     c
 }
 
@@ -69,6 +70,7 @@ pub fn row(csv: &mut Csv, e: &Evaluation, x: Option<&Extras>) {
         .text(&text(x.map(|x| &x.algorithm)))
         .text(&text(x.map(|x| &x.notes)))
         .int(e.raw_log_size);
+    super::quality::csv_cells(csv, e.quality.as_ref());
     csv.end_row();
 }
 
@@ -79,7 +81,8 @@ mod tests {
     #[test]
     fn every_measure_column_names_its_unit() {
         let c = columns();
-        assert_eq!(c.len(), 5 + Measure::COUNT + 8);
+        assert_eq!(c.len(), 5 + Measure::COUNT + 8 + 7);
+        assert!(c.contains(&"quality_angle_uncertainty_deg".to_owned()));
         assert!(c.contains(&"max_flexion_deg".to_owned()));
         assert!(c.contains(&"max_rigidity_improvement_percent".to_owned()));
     }

@@ -1,6 +1,7 @@
 //! The quality marks of an evaluation in a clinician's words, with a mark where a value should
 //! make the reader doubt the angles. The detail page and the printed report show the same lines.
 
+use super::csv::Csv;
 use bioglove_wire::Quality;
 
 /// A rejected field beyond this share: the absolute heading, and so pronation/supination, ran on
@@ -112,6 +113,56 @@ pub fn shown(q: Option<&Quality>) -> Option<Shown> {
     Some(Shown { lines, doubts })
 }
 
+/// The quality columns of the CSV exports, in order, each with what it holds (the research
+/// archive's data dictionary). All are empty for an evaluation recorded without marks.
+pub const CSV_COLUMNS: [(&str, &str); 7] = [
+    (
+        "quality_angle_uncertainty_deg",
+        "estimated uncertainty (1 SD) of the wrist angles, degrees",
+    ),
+    (
+        "quality_mounting_calibrated",
+        "yes or no: a mounting (sensor-to-segment) calibration was used",
+    ),
+    (
+        "quality_field_rejected_share",
+        "share 0-1 of the magnetometer readings rejected as disturbed",
+    ),
+    (
+        "quality_relative_heading_held_share",
+        "share 0-1 of the poses whose hand-forearm heading came from the wrist model",
+    ),
+    (
+        "quality_heading_held_share",
+        "share 0-1 of the poses whose pronation reference was held (vertical forearm)",
+    ),
+    ("quality_frames_dropped", "frames lost, a count"),
+    (
+        "quality_frames_dropped_share",
+        "share 0-1 of the expected frames that were lost",
+    ),
+];
+
+/// Writes the [`CSV_COLUMNS`] cells of `q` (empty cells without marks).
+pub fn csv_cells(csv: &mut Csv, q: Option<&Quality>) {
+    match q {
+        Some(q) => {
+            csv.number(Some(q.angle_uncertainty_deg), 2)
+                .text(if q.mounting_calibrated { "yes" } else { "no" })
+                .number(Some(q.field_rejected_share), 4)
+                .number(Some(q.relative_heading_held_share), 4)
+                .number(Some(q.heading_held_share), 4)
+                .int(Some(i64::try_from(q.frames_dropped).unwrap_or(i64::MAX)))
+                .number(Some(q.frames_dropped_share), 4);
+        }
+        None => {
+            for _ in CSV_COLUMNS {
+                csv.text("");
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -173,5 +224,18 @@ mod tests {
         assert_eq!(shown(None), None);
         assert_eq!(percent(0.0), "0 %");
         assert_eq!(percent(0.5), "50 %");
+    }
+
+    #[test]
+    fn csv_cells_follow_the_columns() {
+        let mut csv = Csv::new();
+        csv_cells(&mut csv, Some(&clean()));
+        csv.end_row();
+        csv_cells(&mut csv, None);
+        csv.end_row();
+        let text = csv.take();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], "2.60,yes,0.1200,0.0000,0.0000,3,0.0015");
+        assert_eq!(lines[1], ",".repeat(CSV_COLUMNS.len() - 1));
     }
 }

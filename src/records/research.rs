@@ -59,7 +59,16 @@ pub fn dictionary() -> String {
          dbs_amplitude_ma   amplitude, mA\n\
          dbs_pulse_width_us pulse width, µs\n\
          dbs_frequency_hz   frequency, Hz\n\
-         raw_log_file       the raw log in this archive (raw/EVALUATION_ID.txt), or empty\n\n\
+         raw_log_file       the raw log in this archive (raw/EVALUATION_ID.txt), or empty\n",
+    );
+    for (name, what) in super::quality::CSV_COLUMNS {
+        d.push_str(&format!(
+            "{name}\n{:19}{what}; empty when not recorded\n",
+            ""
+        ));
+    }
+    d.push_str(
+        "\n\
          raw/: the raw logs as recorded: either the project's format (first line\n\
          `bioglove-rawlog 1`, `@key=value` metadata, then one line per frame: receive time in\n\
          seconds, the frame `*ax;ay;az;gx;gy;gz;mx;my;mz#` (g, °/s, mG; `*` forearm IMU, `+` hand IMU)\n\
@@ -129,6 +138,9 @@ fn header(csv: &mut Csv) {
         "dbs_frequency_hz",
         "raw_log_file",
     ] {
+        csv.text(c);
+    }
+    for (c, _) in super::quality::CSV_COLUMNS {
         csv.text(c);
     }
     csv.end_row();
@@ -216,6 +228,7 @@ pub async fn build(
                     csv.text("");
                 }
             }
+            super::quality::csv_cells(&mut csv, e.quality.as_ref());
             csv.end_row();
             count += 1;
         }
@@ -262,5 +275,6 @@ mod tests {
             b"bioglove-rawlog 1\n@patient_id=R-abc\n@started_utc=x\n0.1 *1#\n"
         );
         assert!(dictionary().contains("max_flexion_deg"));
+        assert!(dictionary().contains("quality_angle_uncertainty_deg"));
     }
 }

@@ -268,3 +268,94 @@ async fn pages_with_quality_marks_are_accessible() {
     browser.close().await;
     app.finish().await;
 }
+
+/// The rows of a CSV file by the value of `key_column`, as maps of column name to cell.
+fn csv_rows(
+    bytes: &[u8],
+    key_column: &str,
+) -> std::collections::HashMap<String, std::collections::HashMap<String, String>> {
+    let text = std::str::from_utf8(bytes)
+        .unwrap()
+        .trim_start_matches('\u{feff}');
+    let mut rd = csv::Reader::from_reader(text.as_bytes());
+    let header: Vec<String> = rd.headers().unwrap().iter().map(str::to_owned).collect();
+    rd.records()
+        .map(|r| {
+            let row: std::collections::HashMap<String, String> = header
+                .iter()
+                .cloned()
+                .zip(r.unwrap().iter().map(str::to_owned))
+                .collect();
+            (row[key_column].clone(), row)
+        })
+        .collect()
+}
+
+async fn the_exports_carry_the_quality_columns(app: &TestApp) {
+    let f = Fixture::seed(&app.db).await;
+    let marked = f.eval_a1[1];
+    set_quality(
+        &app.db,
+        marked,
+        &bioglove_wire::Quality {
+            field_rejected_share: 0.25,
+            frames_dropped: 7,
+            frames_dropped_share: 0.0035,
+            mounting_calibrated: false,
+            angle_uncertainty_deg: 5.099,
+            ..clean_quality(1.0)
+        },
+    )
+    .await;
+    let expect = [
+        ("quality_angle_uncertainty_deg", "5.10"),
+        ("quality_mounting_calibrated", "no"),
+        ("quality_field_rejected_share", "0.2500"),
+        ("quality_relative_heading_held_share", "0.0000"),
+        ("quality_heading_held_share", "0.0000"),
+        ("quality_frames_dropped", "7"),
+        ("quality_frames_dropped_share", "0.0035"),
+    ];
+    let mut a1 = app.client();
+    a1.sign_in("a1", PW).await;
+    let r = a1.get("/evaluations/export.csv").await;
+    assert_eq!(r.status, 200);
+    let rows = csv_rows(&r.bytes, "evaluation_id");
+    for (column, value) in expect {
+        assert_eq!(rows[&marked.to_string()][column], value, "{column}");
+        assert_eq!(
+            rows[&f.eval_a1[0].to_string()][column],
+            "",
+            "{column} not recorded"
+        );
+    }
+
+    let mut admin = app.client();
+    admin.sign_in("admin", PW).await;
+    let r = admin
+        .get("/admin/evaluations/research-export.tar.gz?institution=hospital%20a")
+        .await;
+    assert_eq!(r.status, 200);
+    let mut archive = tar::Archive::new(flate2::read::GzDecoder::new(&r.bytes[..]));
+    let mut files = std::collections::HashMap::new();
+    for entry in archive.entries().unwrap() {
+        let mut e = entry.unwrap();
+        let path = e.path().unwrap().to_string_lossy().into_owned();
+        let mut data = Vec::new();
+        std::io::Read::read_to_end(&mut e, &mut data).unwrap();
+        files.insert(path, data);
+    }
+    let rows = csv_rows(&files["evaluations.csv"], "evaluation_id");
+    for (column, value) in expect {
+        assert_eq!(rows[&marked.to_string()][column], value, "{column}");
+        assert_eq!(rows[&f.eval_a1[0].to_string()][column], "", "{column}");
+    }
+    let dictionary = String::from_utf8(files["README.txt"].clone()).unwrap();
+    for (column, _) in expect {
+        assert!(dictionary.contains(column), "{column} in the dictionary");
+    }
+}
+on_both_engines!(
+    the_exports_carry_the_quality_columns_both,
+    the_exports_carry_the_quality_columns
+);
