@@ -145,7 +145,7 @@ pub async fn chart_of(
     limb: crate::domain::Limb,
     raw: Option<&evals::RawLogInfo>,
 ) -> Result<Option<String>, AppError> {
-    if !raw.is_some_and(|r| r.size_bytes as usize <= angle_chart::MAX_CHART_LOG_BYTES) {
+    if raw.is_none_or(|r| r.size_bytes as usize > angle_chart::MAX_CHART_LOG_BYTES) {
         return Ok(None);
     }
     let Some(log) = evals::raw_log(&state.db, id).await? else {
