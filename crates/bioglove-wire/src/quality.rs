@@ -43,7 +43,10 @@ impl From<QualityMarks> for Quality {
             frames_dropped_share: q.frames_dropped_share,
             mounting_calibrated: q.mounting_calibrated,
             heading_held_share: q.heading_held_share,
-            angle_uncertainty_deg: q.angle_uncertainty_deg,
+            // The core's a-priori estimate grows with the longest disturbed stretch (a long
+            // surgery beside equipment can pass 180°); beyond 180° it says no more, and the
+            // upload must not be refused for it.
+            angle_uncertainty_deg: q.angle_uncertainty_deg.min(MAX_UNCERTAINTY_DEG),
         }
     }
 }
@@ -165,5 +168,13 @@ mod tests {
         // The core's marks read as the wire's, field for field.
         let core: QualityMarks = serde_json::from_value(json).unwrap();
         assert_eq!(Quality::from(core), good());
+        // An estimate past 180° is sent as 180°, so the upload still passes.
+        let long = QualityMarks {
+            angle_uncertainty_deg: 1080.0,
+            ..core
+        };
+        let q = Quality::from(long);
+        assert_eq!(q.angle_uncertainty_deg, MAX_UNCERTAINTY_DEG);
+        assert!(failing(&q).is_empty());
     }
 }
