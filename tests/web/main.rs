@@ -23,6 +23,7 @@ mod import_thesis;
 mod input;
 mod patient_history;
 mod preferences_page;
+mod quality_marks;
 mod records_export;
 mod reports;
 mod research_export;
