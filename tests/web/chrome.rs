@@ -159,3 +159,36 @@ pub async fn sign_in(c: &fantoccini::Client, username: &str) {
         .await
         .unwrap();
 }
+
+/// chromedriver's network emulation (`POST /session/{id}/chromium/network_conditions`).
+#[derive(Debug)]
+struct NetworkConditions {
+    offline: bool,
+}
+
+impl fantoccini::wd::WebDriverCompatibleCommand for NetworkConditions {
+    fn endpoint(
+        &self,
+        base_url: &url::Url,
+        session_id: Option<&str>,
+    ) -> Result<url::Url, url::ParseError> {
+        let session = session_id.expect("a WebDriver session");
+        base_url.join(&format!("session/{session}/chromium/network_conditions"))
+    }
+
+    fn method_and_body(&self, _: &url::Url) -> (axum::http::Method, Option<String>) {
+        // No added latency, no throughput limit (-1): only the cut.
+        let body = serde_json::json!({"network_conditions": {
+            "offline": self.offline, "latency": 0, "download_throughput": -1, "upload_throughput": -1,
+        }});
+        (axum::http::Method::POST, Some(body.to_string()))
+    }
+}
+
+/// Cuts Chromium's network (`true`) or gives it back (`false`): requests fail in the network
+/// stack as with a pulled cable, `navigator.onLine` follows, and `offline`/`online` events fire.
+pub async fn set_offline(c: &Client, offline: bool) {
+    c.issue_cmd(NetworkConditions { offline })
+        .await
+        .unwrap_or_else(|e| panic!("set Chromium offline={offline}: {e}"));
+}

@@ -5,7 +5,7 @@
 //! Then the network is cut during an upload (kept in the outbox, sent once when it is back) and
 //! the tab is reloaded mid-evaluation (nothing recorded is lost). Screenshots are kept.
 
-use crate::chrome::{Browser, assert_accessible, shot, sign_in};
+use crate::chrome::{Browser, assert_accessible, set_offline, shot, sign_in};
 use crate::common::*;
 use base64::Engine as _;
 use bioglove_core::protocol::ble;
@@ -488,15 +488,6 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
     click_button(&c, "Virtual glove").await;
     assert!(wait_for(&c, "return window.bioglove.probe.frames > 80", 10).await);
     click_button(&c, "Disconnect").await;
-    // The raw log goes out after the evaluation: cut the connection between the two requests.
-    js(
-        &c,
-        "window.realFetch = window.fetch; window.cutRequests = 0; \
-         window.fetch = (url, init) => String(url).includes('/raw-log') \
-           ? (window.cutRequests++, Promise.reject(new TypeError('Failed to fetch'))) : window.realFetch(url, init); \
-         return true;",
-    )
-    .await;
     let frames_2 = js(&c, "return window.bioglove.probe.frames").await;
     click_button(&c, "Finish").await;
     assert!(
@@ -507,17 +498,35 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
         )
         .await
     );
+    // Chromium's own network is cut (not the page's fetch): the upload fails in the network stack.
+    js(
+        &c,
+        "window.netEvents = []; \
+         for (const t of ['offline', 'online']) { window.addEventListener(t, () => window.netEvents.push(t)); } \
+         return true;",
+    )
+    .await;
+    set_offline(&c, true).await;
+    assert!(
+        wait_for(&c, "return navigator.onLine === false", 5).await,
+        "the browser knows it is offline"
+    );
     click_button(&c, "Save & finish").await;
     assert!(
         wait_for(
             &c,
-            "return document.querySelector('#outbox-list li .state')?.textContent.includes('No connection') === true",
+            "return document.querySelector('#outbox-list li .state')?.textContent.includes('No connection to the server') === true",
             10
         )
         .await,
         "the outbox keeps it and says why"
     );
     shot(&c, "eval-5-outbox-offline").await;
+    assert_eq!(
+        js(&c, "return window.netEvents").await,
+        json!(["offline"]),
+        "the page saw a real offline event"
+    );
     // Signing out now asks first; cancelling keeps the user signed in and the evaluation kept.
     c.find(Locator::Css("form[action='/sign-out'] button"))
         .await
@@ -548,29 +557,30 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
         .await,
         "still signed in, the evaluation still kept"
     );
-    let items = server_evaluations(&mut api, "E2E-002").await;
     assert!(
-        items.len() == 1 && items[0]["raw_log"].is_null(),
-        "the evaluation arrived, its raw log not yet"
+        server_evaluations(&mut api, "E2E-002").await.is_empty(),
+        "nothing reached the server while offline"
     );
-    js(
-        &c,
-        "window.fetch = window.realFetch; window.dispatchEvent(new Event('online')); return true;",
-    )
-    .await;
-    let items = wait_on_server(&mut api, "E2E-002", 1).await;
-    assert_eq!(items.len(), 1, "sent once");
-    assert_eq!(
-        Some(server_raw_log_records(&mut api, items[0]["uuid"].as_str().unwrap()).await as u64),
-        frames_2.as_u64()
-    );
+    // The network returns: the page's `online` handler sends it at once, well before the
+    // outbox's periodic retry (RETRY_MS, 30 s) would.
+    set_offline(&c, false).await;
     assert!(
         wait_for(
             &c,
             "return !document.getElementById('outbox-empty').hidden",
             10
         )
-        .await
+        .await,
+        "sent as soon as the network was back"
+    );
+    assert_eq!(js(&c, "return window.netEvents").await, json!(["offline", "online"]));
+    let items = server_evaluations(&mut api, "E2E-002").await;
+    assert_eq!(items.len(), 1, "sent once");
+    assert!(!items[0]["raw_log"].is_null(), "with its raw log");
+    assert_eq!(
+        Some(server_raw_log_records(&mut api, items[0]["uuid"].as_str().unwrap()).await as u64),
+        frames_2.as_u64(),
+        "the raw log holds every frame recorded"
     );
 
     // --- 3. The tab is reloaded mid-evaluation: nothing recorded is lost. --------------------
