@@ -460,6 +460,9 @@ function stopRecording() {
 // --- outbox and uploads -------------------------------------------------------------------
 
 let sending = false;
+/** A send was asked for while one ran (`true`: by hand): it runs once the current one ends, so an
+ *  `online` event during a send that failed offline is not lost until the next periodic retry. */
+let sendAgain = null;
 /** The server answered that the sign-in has ended: nothing is sent until the user signs in again. */
 let signInNeeded = false;
 
@@ -473,7 +476,7 @@ function askToSignIn(on, other) {
 
 /** Sends every finished evaluation of this user; `byHand` also retries refused ones. */
 async function sendAll(byHand) {
-  if (sending) { return; }
+  if (sending) { sendAgain = sendAgain === true || byHand === true; return; }
   sending = true;
   try {
     if (signInNeeded) {
@@ -503,6 +506,7 @@ async function sendAll(byHand) {
   } finally {
     sending = false;
     await refreshOutbox();
+    if (sendAgain !== null) { const hand = sendAgain; sendAgain = null; sendAll(hand); }
   }
 }
 
