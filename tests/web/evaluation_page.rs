@@ -2,8 +2,9 @@
 //! a scripted fake `navigator.bluetooth` replays a simulated session (known wrist angles, 20-byte
 //! notifications at the glove's pace, a dropout and reconnect in the middle); the finish dialog
 //! shows the simulator's maxima; Save & finish puts the evaluation and its raw log on the server.
-//! Then the network is cut during an upload (kept in the outbox, sent once when it is back) and
-//! the tab is reloaded mid-evaluation (nothing recorded is lost). Screenshots are kept.
+//! Then Chromium's network is cut before an upload (chromedriver's network emulation: kept in the
+//! outbox, sent once on the `online` event) and the tab is reloaded mid-evaluation (nothing
+//! recorded is lost). Screenshots are kept.
 
 use crate::chrome::{Browser, assert_accessible, set_offline, shot, sign_in};
 use crate::common::*;
@@ -573,7 +574,10 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
         .await,
         "sent as soon as the network was back"
     );
-    assert_eq!(js(&c, "return window.netEvents").await, json!(["offline", "online"]));
+    assert_eq!(
+        js(&c, "return window.netEvents").await,
+        json!(["offline", "online"])
+    );
     let items = server_evaluations(&mut api, "E2E-002").await;
     assert_eq!(items.len(), 1, "sent once");
     assert!(!items[0]["raw_log"].is_null(), "with its raw log");
