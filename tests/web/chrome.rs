@@ -192,3 +192,42 @@ pub async fn set_offline(c: &Client, offline: bool) {
         .await
         .unwrap_or_else(|e| panic!("set Chromium offline={offline}: {e}"));
 }
+
+/// A Chrome DevTools Protocol command through chromedriver (`POST /session/{id}/goog/cdp/execute`).
+#[derive(Debug)]
+struct Cdp {
+    method: &'static str,
+    params: serde_json::Value,
+}
+
+impl fantoccini::wd::WebDriverCompatibleCommand for Cdp {
+    fn endpoint(
+        &self,
+        base_url: &url::Url,
+        session_id: Option<&str>,
+    ) -> Result<url::Url, url::ParseError> {
+        let session = session_id.expect("a WebDriver session");
+        base_url.join(&format!("session/{session}/goog/cdp/execute"))
+    }
+
+    fn method_and_body(&self, _: &url::Url) -> (axum::http::Method, Option<String>) {
+        let body = serde_json::json!({"cmd": self.method, "params": self.params});
+        (axum::http::Method::POST, Some(body.to_string()))
+    }
+}
+
+/// Makes Chromium's network stack fail every request whose URL matches one of `patterns` (`*`
+/// wildcards; empty: none), while the rest of the network stays up.
+pub async fn block_urls(c: &Client, patterns: &[&str]) {
+    for (method, params) in [
+        ("Network.enable", serde_json::json!({})),
+        (
+            "Network.setBlockedURLs",
+            serde_json::json!({"urls": patterns}),
+        ),
+    ] {
+        c.issue_cmd(Cdp { method, params })
+            .await
+            .unwrap_or_else(|e| panic!("CDP {method}: {e}"));
+    }
+}

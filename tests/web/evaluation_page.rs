@@ -3,10 +3,11 @@
 //! notifications at the glove's pace, a dropout and reconnect in the middle); the finish dialog
 //! shows the simulator's maxima; Save & finish puts the evaluation and its raw log on the server.
 //! Then Chromium's network is cut before an upload (chromedriver's network emulation: kept in the
-//! outbox, sent once on the `online` event) and the tab is reloaded mid-evaluation (nothing
-//! recorded is lost). Screenshots are kept.
+//! outbox, sent once on the `online` event); the tab is reloaded mid-evaluation (nothing
+//! recorded is lost) and its raw log's request is blocked after the evaluation was stored (sent
+//! again without doubling anything). Screenshots are kept.
 
-use crate::chrome::{Browser, assert_accessible, set_offline, shot, sign_in};
+use crate::chrome::{Browser, assert_accessible, block_urls, set_offline, shot, sign_in};
 use crate::common::*;
 use base64::Engine as _;
 use bioglove_core::protocol::ble;
@@ -638,7 +639,26 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
         )
         .await
     );
+    // This time only the raw log's request fails (blocked in Chromium's network stack), after the
+    // evaluation itself was stored: the retry sends it again without doubling anything.
+    block_urls(&c, &["*/raw-log*"]).await;
     click_button(&c, "Save & finish").await;
+    assert!(
+        wait_for(
+            &c,
+            "return document.querySelector('#outbox-list li .state')?.textContent.includes('No connection to the server') === true",
+            10
+        )
+        .await,
+        "the outbox keeps it while its raw log cannot be sent"
+    );
+    let items = server_evaluations(&mut api, "E2E-003").await;
+    assert!(
+        items.len() == 1 && items[0]["raw_log"].is_null(),
+        "the evaluation arrived, its raw log not yet"
+    );
+    block_urls(&c, &[]).await;
+    click_button(&c, "Upload now").await;
     let items = wait_on_server(&mut api, "E2E-003", 1).await;
     assert_eq!(items.len(), 1);
     assert_eq!(
