@@ -79,8 +79,10 @@ async fn preferences_set_the_evaluation_pages_targets(app: &TestApp) {
     flexion.clear().await.unwrap();
     flexion.send_keys("40").await.unwrap();
     click_button(&c, "Save targets").await;
+    // The form posts and the page reloads: wait for the answer's message, not the old page.
     let flash = c
-        .find(Locator::Css(".flash"))
+        .wait()
+        .for_element(Locator::Css(".flash"))
         .await
         .unwrap()
         .text()
@@ -116,8 +118,10 @@ async fn preferences_set_the_evaluation_pages_targets(app: &TestApp) {
         .await
         .unwrap();
     click_button(&c, "Restore defaults").await;
+    // The form posts and the page reloads: wait for the answer's message, not the old page.
     let flash = c
-        .find(Locator::Css(".flash"))
+        .wait()
+        .for_element(Locator::Css(".flash"))
         .await
         .unwrap()
         .text()
