@@ -77,11 +77,11 @@ impl<'r> sqlx::FromRow<'r, AnyRow> for Evaluation {
     }
 }
 
-/// The quality columns (migration 0009), in [`Quality`]'s field order, for `SELECT e.…`.
+/// The quality columns (migration 0009), for `SELECT e.…`.
 pub(crate) const QUALITY_COLUMNS: &str = "e.quality_field_rejected_share, \
     e.quality_relative_heading_held_share, e.quality_frames_dropped, \
     e.quality_frames_dropped_share, e.quality_mounting_calibrated, e.quality_heading_held_share, \
-    e.quality_angle_uncertainty_deg";
+    e.quality_angle_uncertainty_deg, e.quality_relative_heading_unconfirmed_share";
 
 /// The marks of a row with [`QUALITY_COLUMNS`]; `None` when it has none (they are written all
 /// together, so the uncertainty stands for the set).
@@ -95,6 +95,8 @@ pub(crate) fn quality_from_row(r: &AnyRow) -> Result<Option<Quality>, sqlx::Erro
     Ok(Some(Quality {
         field_rejected_share: r.try_get("quality_field_rejected_share")?,
         relative_heading_held_share: r.try_get("quality_relative_heading_held_share")?,
+        relative_heading_unconfirmed_share: r
+            .try_get("quality_relative_heading_unconfirmed_share")?,
         frames_dropped: frames.max(0) as u64,
         frames_dropped_share: r.try_get("quality_frames_dropped_share")?,
         mounting_calibrated: flag(r, "quality_mounting_calibrated")?,

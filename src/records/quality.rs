@@ -10,6 +10,11 @@ pub const FIELD_REJECTED_DOUBT: f64 = 0.20;
 /// The hand–forearm heading held by the wrist model beyond this share: a quarter of the poses
 /// or more had no magnetic check of the relative heading.
 pub const RELATIVE_HEADING_HELD_DOUBT: f64 = 0.25;
+/// The hand–forearm heading unconfirmed beyond this share of the poses. Those poses' flexion and
+/// deviation may be off by any amount, and a maximum can come from one of them; up to 5 % is the
+/// few seconds of a one-minute evaluation started in a disturbed field before the wrist first
+/// moved (and the maxima come later), more is a large stretch of untrustworthy angles.
+pub const RELATIVE_HEADING_UNCONFIRMED_DOUBT: f64 = 0.05;
 /// The pronation reference held (forearm near vertical) beyond this share of the poses.
 pub const HEADING_HELD_DOUBT: f64 = 0.25;
 /// Frames lost beyond this share: a poor Bluetooth link, where a short peak can be missed.
@@ -78,6 +83,18 @@ pub fn lines(q: &Quality) -> Vec<MarkLine> {
             ),
         },
         MarkLine {
+            label: "Hand–forearm heading unconfirmed",
+            value: match q.relative_heading_unconfirmed_share {
+                Some(v) => format!("{} of the poses", percent(v)),
+                None => "not recorded (older client)".into(),
+            },
+            doubt: doubt(
+                q.relative_heading_unconfirmed_share
+                    .is_some_and(|v| v > RELATIVE_HEADING_UNCONFIRMED_DOUBT),
+                "deviation and flexion may be off by any amount",
+            ),
+        },
+        MarkLine {
             label: "Pronation reference held (vertical forearm)",
             value: format!("{} of the poses", percent(q.heading_held_share)),
             doubt: doubt(
@@ -115,7 +132,7 @@ pub fn shown(q: Option<&Quality>) -> Option<Shown> {
 
 /// The quality columns of the CSV exports, in order, each with what it holds (the research
 /// archive's data dictionary). All are empty for an evaluation recorded without marks.
-pub const CSV_COLUMNS: [(&str, &str); 7] = [
+pub const CSV_COLUMNS: [(&str, &str); 8] = [
     (
         "quality_angle_uncertainty_deg",
         "estimated uncertainty (1 SD) of the wrist angles, degrees",
@@ -131,6 +148,11 @@ pub const CSV_COLUMNS: [(&str, &str); 7] = [
     (
         "quality_relative_heading_held_share",
         "share 0-1 of the poses whose hand-forearm heading came from the wrist model",
+    ),
+    (
+        "quality_relative_heading_unconfirmed_share",
+        "share 0-1 of the poses whose hand-forearm heading was not yet confirmed (angles may be \
+         off by any amount); empty when the client did not record it",
     ),
     (
         "quality_heading_held_share",
@@ -151,6 +173,7 @@ pub fn csv_cells(csv: &mut Csv, q: Option<&Quality>) {
                 .text(if q.mounting_calibrated { "yes" } else { "no" })
                 .number(Some(q.field_rejected_share), 4)
                 .number(Some(q.relative_heading_held_share), 4)
+                .number(q.relative_heading_unconfirmed_share, 4)
                 .number(Some(q.heading_held_share), 4)
                 .int(Some(i64::try_from(q.frames_dropped).unwrap_or(i64::MAX)))
                 .number(Some(q.frames_dropped_share), 4);
@@ -171,6 +194,7 @@ mod tests {
         Quality {
             field_rejected_share: 0.12,
             relative_heading_held_share: 0.0,
+            relative_heading_unconfirmed_share: Some(0.012),
             frames_dropped: 3,
             frames_dropped_share: 0.0015,
             mounting_calibrated: true,
@@ -195,6 +219,7 @@ mod tests {
                 "Mounting calibration: done",
                 "Magnetic field rejected: 12 % of the time",
                 "Hand–forearm heading from the wrist model: 0 % of the poses",
+                "Hand–forearm heading unconfirmed: 1.2 % of the poses",
                 "Pronation reference held (vertical forearm): 0 % of the poses",
                 "Frames lost: 3 (0.1 %)",
             ]
@@ -202,6 +227,7 @@ mod tests {
         let bad = Quality {
             field_rejected_share: 0.21,
             relative_heading_held_share: 0.26,
+            relative_heading_unconfirmed_share: Some(0.3),
             frames_dropped: 80,
             frames_dropped_share: 0.051,
             mounting_calibrated: false,
@@ -209,18 +235,31 @@ mod tests {
             angle_uncertainty_deg: 10.5,
         };
         let s = shown(Some(&bad)).unwrap();
-        assert_eq!(s.doubts, 5, "every mark over its threshold");
+        assert_eq!(s.doubts, 6, "every mark over its threshold");
         assert_eq!(s.lines[1].value, "not done");
+        assert_eq!(
+            s.lines[4].doubt,
+            Some("deviation and flexion may be off by any amount")
+        );
         // At the thresholds themselves, no doubt yet.
         let edge = Quality {
             field_rejected_share: FIELD_REJECTED_DOUBT,
             relative_heading_held_share: RELATIVE_HEADING_HELD_DOUBT,
+            relative_heading_unconfirmed_share: Some(RELATIVE_HEADING_UNCONFIRMED_DOUBT),
             frames_dropped_share: FRAMES_DROPPED_DOUBT,
             heading_held_share: HEADING_HELD_DOUBT,
             angle_uncertainty_deg: UNCERTAINTY_DOUBT_DEG,
             ..bad
         };
         assert_eq!(shown(Some(&edge)).unwrap().doubts, 0);
+        // Not recorded by an older client: said so, and not flagged.
+        let old = Quality {
+            relative_heading_unconfirmed_share: None,
+            ..bad
+        };
+        let s = shown(Some(&old)).unwrap();
+        assert_eq!(s.lines[4].value, "not recorded (older client)");
+        assert_eq!((s.lines[4].doubt, s.doubts), (None, 5));
         assert_eq!(shown(None), None);
         assert_eq!(percent(0.0), "0 %");
         assert_eq!(percent(0.5), "50 %");
@@ -231,11 +270,20 @@ mod tests {
         let mut csv = Csv::new();
         csv_cells(&mut csv, Some(&clean()));
         csv.end_row();
+        csv_cells(
+            &mut csv,
+            Some(&Quality {
+                relative_heading_unconfirmed_share: None,
+                ..clean()
+            }),
+        );
+        csv.end_row();
         csv_cells(&mut csv, None);
         csv.end_row();
         let text = csv.take();
         let lines: Vec<&str> = text.lines().collect();
-        assert_eq!(lines[0], "2.60,yes,0.1200,0.0000,0.0000,3,0.0015");
-        assert_eq!(lines[1], ",".repeat(CSV_COLUMNS.len() - 1));
+        assert_eq!(lines[0], "2.60,yes,0.1200,0.0000,0.0120,0.0000,3,0.0015");
+        assert_eq!(lines[1], "2.60,yes,0.1200,0.0000,,0.0000,3,0.0015");
+        assert_eq!(lines[2], ",".repeat(CSV_COLUMNS.len() - 1));
     }
 }

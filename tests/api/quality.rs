@@ -13,6 +13,7 @@ pub fn marks() -> Value {
     json!({
         "field_rejected_share": 0.123_456_789_012_345_6,
         "relative_heading_held_share": 0.05,
+        "relative_heading_unconfirmed_share": 0.301_234_567_890_123_4,
         "frames_dropped": 17,
         "frames_dropped_share": 0.0021,
         "mounting_calibrated": false,
@@ -40,6 +41,19 @@ async fn quality_marks_are_stored_returned_and_part_of_the_retry(app: &TestApp) 
         .await,
         17
     );
+    assert_eq!(
+        count(
+            app,
+            &format!(
+                "SELECT COUNT(*) FROM evaluations WHERE client_uuid = '{uuid}' \
+                 AND quality_relative_heading_unconfirmed_share > 0.3012 \
+                 AND quality_relative_heading_unconfirmed_share < 0.3013"
+            )
+        )
+        .await,
+        1,
+        "the unconfirmed share in its column"
+    );
     // The list has them too.
     let list = api.get("/api/v1/evaluations?patient=Q-1").await.json();
     assert_eq!(list["items"][0]["quality"], marks());
@@ -52,6 +66,11 @@ async fn quality_marks_are_stored_returned_and_part_of_the_retry(app: &TestApp) 
     let mut other = up.clone();
     other["quality"]["mounting_calibrated"] = json!(true);
     api.json("POST", "/api/v1/evaluations", &other)
+        .await
+        .problem(409, "conflict");
+    let mut unconfirmed = up.clone();
+    unconfirmed["quality"]["relative_heading_unconfirmed_share"] = json!(0.0);
+    api.json("POST", "/api/v1/evaluations", &unconfirmed)
         .await
         .problem(409, "conflict");
     let mut without = up.clone();
@@ -78,13 +97,47 @@ async fn quality_marks_are_stored_returned_and_part_of_the_retry(app: &TestApp) 
     api.json("POST", "/api/v1/evaluations", &late)
         .await
         .problem(409, "conflict");
+
+    // A client older than the unconfirmed share sends the other marks without it: stored, and
+    // returned, without it (not recorded, not 0); its retry is the same evaluation, and adding
+    // the share on a retry is a conflict.
+    let mut older = upload("Q-3");
+    older["quality"] = marks();
+    older["quality"]
+        .as_object_mut()
+        .unwrap()
+        .remove("relative_heading_unconfirmed_share");
+    let r = api.json("POST", "/api/v1/evaluations", &older).await;
+    assert_eq!(r.status, 201, "{}", String::from_utf8_lossy(&r.bytes));
+    assert_eq!(r.json()["quality"], older["quality"]);
+    let older_uuid = older["uuid"].as_str().unwrap();
+    let got = api.get(&format!("/api/v1/evaluations/{older_uuid}")).await;
+    assert_eq!(got.json()["quality"], older["quality"], "not sent back as 0 or null");
+    assert_eq!(
+        api.json("POST", "/api/v1/evaluations", &older).await.status,
+        200
+    );
+    let mut added = older.clone();
+    added["quality"]["relative_heading_unconfirmed_share"] = json!(0.0);
+    api.json("POST", "/api/v1/evaluations", &added)
+        .await
+        .problem(409, "conflict");
+    assert_eq!(
+        count(
+            app,
+            "SELECT COUNT(*) FROM evaluations WHERE quality_angle_uncertainty_deg IS NOT NULL \
+             AND quality_relative_heading_unconfirmed_share IS NULL"
+        )
+        .await,
+        1
+    );
     assert_eq!(
         count(
             app,
             "SELECT COUNT(*) FROM evaluations WHERE quality_angle_uncertainty_deg IS NOT NULL"
         )
         .await,
-        1
+        2
     );
 }
 on_both_engines!(
@@ -106,6 +159,8 @@ async fn invalid_quality_marks_are_refused_and_store_nothing(app: &TestApp) {
     for (field, value) in [
         ("field_rejected_share", json!(1.2)),
         ("relative_heading_held_share", json!(-0.01)),
+        ("relative_heading_unconfirmed_share", json!(1.01)),
+        ("relative_heading_unconfirmed_share", json!(-0.5)),
         ("frames_dropped_share", json!(2)),
         ("heading_held_share", json!(1.000_001)),
         ("angle_uncertainty_deg", json!(180.5)),
@@ -143,6 +198,10 @@ async fn invalid_quality_marks_are_refused_and_store_nothing(app: &TestApp) {
         (
             with("field_rejected_share", json!("0.1")),
             "field_rejected_share",
+        ),
+        (
+            with("relative_heading_unconfirmed_share", json!("0.3")),
+            "relative_heading_unconfirmed_share",
         ),
         (missing, "angle_uncertainty_deg"),
         (unknown, "unknown field `score`"),

@@ -56,14 +56,15 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
     let f = Fixture::seed(&app.db).await;
     let mut a1 = app.client();
     a1.sign_in("a1", PW).await;
-    // A disturbed recording: the field rejected a third of the time, 6 % of the frames lost.
+    // A disturbed recording: the field rejected a third of the time, the hand–forearm heading
+    // unconfirmed for 30 % of the poses, 6 % of the frames lost.
     let disturbed = upload_with(
         app,
         &mut a1,
         "QM-1",
         json!({
             "field_rejected_share": 0.34, "relative_heading_held_share": 0.1,
-            "frames_dropped": 240, "frames_dropped_share": 0.06, "mounting_calibrated": false,
+            "relative_heading_unconfirmed_share": 0.3, "frames_dropped": 240, "frames_dropped_share": 0.06, "mounting_calibrated": false,
             "heading_held_share": 0.0, "angle_uncertainty_deg": 6.2
         }),
     )
@@ -92,11 +93,13 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
             "<td>240 (6.0 %)</td>",
             "</span> a short peak may have been missed</strong>",
             "<td>10 % of the poses</td><td></td>",
-            "2 of 6 marks flagged: check before relying on the angles.",
+            "<tr class=\"doubt\"><th scope=\"row\">Hand–forearm heading unconfirmed</th><td>30 % of the poses</td>",
+            "</span> deviation and flexion may be off by any amount</strong>",
+            "3 of 7 marks flagged: check before relying on the angles.",
         ] {
             assert!(q.contains(shown), "{path}: {shown:?} in {q}");
         }
-        assert_eq!(q.matches("<tr class=\"doubt\">").count(), 2, "{path}: {q}");
+        assert_eq!(q.matches("<tr class=\"doubt\">").count(), 3, "{path}: {q}");
         // Beside the angles: the marks follow the maxima.
         let (maxima, marks) = (
             page.body.find("61.5").unwrap(),
@@ -117,6 +120,26 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
     assert!(q.contains("(estimated, 1 SD)</th><td>± 1°</td>"), "{q}");
     assert!(q.contains("<th scope=\"row\">Mounting calibration</th><td>done</td>"));
     assert!(q.contains("<td>2.0 % of the time</td>"), "{q}");
+    assert!(
+        q.contains("<th scope=\"row\">Hand–forearm heading unconfirmed</th><td>0 % of the poses</td>"),
+        "{q}"
+    );
+    assert!(!q.contains("doubt"), "{q}");
+
+    // A client older than the unconfirmed share: that mark says so, unflagged; the others show.
+    let mut older = serde_json::to_value(clean_quality(1.4)).unwrap();
+    older
+        .as_object_mut()
+        .unwrap()
+        .remove("relative_heading_unconfirmed_share");
+    let older = upload_with(app, &mut a1, "QM-3", older).await;
+    let page = a1.get(&format!("/evaluations/{older}")).await;
+    let q = marks_section(&page.body);
+    assert!(
+        q.contains("<th scope=\"row\">Hand–forearm heading unconfirmed</th><td>not recorded (older client)</td><td></td>"),
+        "{q}"
+    );
+    assert!(q.contains("(estimated, 1 SD)</th><td>± 1°</td>"), "{q}");
     assert!(!q.contains("doubt"), "{q}");
 
     // Evaluations stored without marks (the fixture's, as the demo and imports store them).
@@ -303,6 +326,7 @@ async fn the_exports_carry_the_quality_columns(app: &TestApp) {
             frames_dropped_share: 0.0035,
             mounting_calibrated: false,
             angle_uncertainty_deg: 5.099,
+            relative_heading_unconfirmed_share: Some(0.125),
             ..clean_quality(1.0)
         },
     )
@@ -312,6 +336,7 @@ async fn the_exports_carry_the_quality_columns(app: &TestApp) {
         ("quality_mounting_calibrated", "no"),
         ("quality_field_rejected_share", "0.2500"),
         ("quality_relative_heading_held_share", "0.0000"),
+        ("quality_relative_heading_unconfirmed_share", "0.1250"),
         ("quality_heading_held_share", "0.0000"),
         ("quality_frames_dropped", "7"),
         ("quality_frames_dropped_share", "0.0035"),

@@ -21,6 +21,13 @@ pub struct Quality {
     /// Share of the wrist poses whose hand–forearm heading was held by the wrist's kinematic
     /// constraint instead of the magnetometers, 0–1.
     pub relative_heading_held_share: f64,
+    /// Share of the wrist poses whose hand–forearm heading had not yet been confirmed, neither
+    /// by a field both IMUs saw alike nor by the wrist's kinematic constraint, 0–1: those angles
+    /// may be off by any amount. Absent from clients older than this mark: not recorded, which is
+    /// not the same as none (0 would claim every pose was confirmed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 1.0))]
+    pub relative_heading_unconfirmed_share: Option<f64>,
     /// Frames lost, a count.
     pub frames_dropped: u64,
     /// Share of the expected frames that were lost, 0–1.
@@ -39,6 +46,7 @@ impl From<QualityMarks> for Quality {
         Quality {
             field_rejected_share: q.field_rejected_share,
             relative_heading_held_share: q.relative_heading_held_share,
+            relative_heading_unconfirmed_share: Some(q.relative_heading_unconfirmed_share),
             frames_dropped: q.frames_dropped,
             frames_dropped_share: q.frames_dropped_share,
             mounting_calibrated: q.mounting_calibrated,
@@ -69,6 +77,13 @@ impl Quality {
             ),
         ] {
             check(field, share(v), "must be a share between 0 and 1".into());
+        }
+        if let Some(v) = self.relative_heading_unconfirmed_share {
+            check(
+                "relative_heading_unconfirmed_share",
+                share(v),
+                "must be a share between 0 and 1".into(),
+            );
         }
         check(
             "frames_dropped",
@@ -103,6 +118,7 @@ mod tests {
         Quality {
             field_rejected_share: 0.12,
             relative_heading_held_share: 0.05,
+            relative_heading_unconfirmed_share: Some(0.3),
             frames_dropped: 3,
             frames_dropped_share: 0.001,
             mounting_calibrated: false,
@@ -121,6 +137,7 @@ mod tests {
         let edges = Quality {
             field_rejected_share: 1.0,
             relative_heading_held_share: 0.0,
+            relative_heading_unconfirmed_share: Some(1.0),
             frames_dropped: MAX_FRAMES_DROPPED,
             frames_dropped_share: 1.0,
             heading_held_share: 1.0,
@@ -131,6 +148,7 @@ mod tests {
         let bad = Quality {
             field_rejected_share: 1.01,
             relative_heading_held_share: f64::NAN,
+            relative_heading_unconfirmed_share: Some(-0.01),
             frames_dropped: MAX_FRAMES_DROPPED + 1,
             frames_dropped_share: -0.1,
             heading_held_share: f64::INFINITY,
@@ -142,6 +160,7 @@ mod tests {
             [
                 "quality.field_rejected_share",
                 "quality.relative_heading_held_share",
+                "quality.relative_heading_unconfirmed_share",
                 "quality.frames_dropped",
                 "quality.frames_dropped_share",
                 "quality.heading_held_share",
@@ -153,6 +172,27 @@ mod tests {
             ..good()
         };
         assert_eq!(failing(&negative), ["quality.angle_uncertainty_deg"]);
+        for v in [1.000_001, f64::NAN] {
+            let q = Quality {
+                relative_heading_unconfirmed_share: Some(v),
+                ..good()
+            };
+            assert_eq!(failing(&q), ["quality.relative_heading_unconfirmed_share"]);
+        }
+    }
+
+    #[test]
+    fn an_older_clients_marks_without_the_unconfirmed_share_read_as_not_recorded() {
+        let mut json = serde_json::to_value(good()).unwrap();
+        assert_eq!(json["relative_heading_unconfirmed_share"], 0.3);
+        json.as_object_mut()
+            .unwrap()
+            .remove("relative_heading_unconfirmed_share");
+        let old: Quality = serde_json::from_value(json.clone()).unwrap();
+        assert_eq!(old.relative_heading_unconfirmed_share, None);
+        assert!(failing(&old).is_empty());
+        // Written back as it came, so a retry compares equal.
+        assert_eq!(serde_json::to_value(old).unwrap(), json);
     }
 
     #[test]
