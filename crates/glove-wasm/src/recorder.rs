@@ -623,6 +623,15 @@ mod tests {
             let json = serde_json::to_value(&draft).unwrap();
             assert_eq!(json["quality"]["mounting_calibrated"], false);
             assert!(upload_errors(&json.to_string()).is_empty());
+            // The unconfirmed share is sent, as the core computed it (this client records it).
+            assert_eq!(
+                q.relative_heading_unconfirmed_share,
+                Some(core.relative_heading_unconfirmed_share)
+            );
+            assert_eq!(
+                json["quality"]["relative_heading_unconfirmed_share"].as_f64(),
+                Some(core.relative_heading_unconfirmed_share)
+            );
             marks.push(q);
         }
         assert_eq!(marks[0].frames_dropped, 0);
