@@ -81,7 +81,7 @@ mod tests {
     #[test]
     fn every_measure_column_names_its_unit() {
         let c = columns();
-        assert_eq!(c.len(), 5 + Measure::COUNT + 8 + 7);
+        assert_eq!(c.len(), 5 + Measure::COUNT + 8 + 8);
         assert!(c.contains(&"quality_angle_uncertainty_deg".to_owned()));
         assert!(c.contains(&"max_flexion_deg".to_owned()));
         assert!(c.contains(&"max_rigidity_improvement_percent".to_owned()));

@@ -91,7 +91,7 @@ pub fn lines(q: &Quality) -> Vec<MarkLine> {
             doubt: doubt(
                 q.relative_heading_unconfirmed_share
                     .is_some_and(|v| v > RELATIVE_HEADING_UNCONFIRMED_DOUBT),
-                "deviation and flexion may be off by any amount",
+                "flexion and deviation may be far off",
             ),
         },
         MarkLine {
@@ -239,7 +239,7 @@ mod tests {
         assert_eq!(s.lines[1].value, "not done");
         assert_eq!(
             s.lines[4].doubt,
-            Some("deviation and flexion may be off by any amount")
+            Some("flexion and deviation may be far off")
         );
         // At the thresholds themselves, no doubt yet.
         let edge = Quality {

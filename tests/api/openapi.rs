@@ -52,7 +52,10 @@ async fn the_openapi_document_matches_the_router() {
     // The unconfirmed share is newer than the other marks: documented, 0–1, and optional.
     let unconfirmed = &quality["properties"]["relative_heading_unconfirmed_share"];
     assert_eq!(
-        (unconfirmed["minimum"].as_f64(), unconfirmed["maximum"].as_f64()),
+        (
+            unconfirmed["minimum"].as_f64(),
+            unconfirmed["maximum"].as_f64()
+        ),
         (Some(0.0), Some(1.0)),
         "{quality}"
     );

@@ -112,7 +112,11 @@ async fn quality_marks_are_stored_returned_and_part_of_the_retry(app: &TestApp) 
     assert_eq!(r.json()["quality"], older["quality"]);
     let older_uuid = older["uuid"].as_str().unwrap();
     let got = api.get(&format!("/api/v1/evaluations/{older_uuid}")).await;
-    assert_eq!(got.json()["quality"], older["quality"], "not sent back as 0 or null");
+    assert_eq!(
+        got.json()["quality"],
+        older["quality"],
+        "not sent back as 0 or null"
+    );
     assert_eq!(
         api.json("POST", "/api/v1/evaluations", &older).await.status,
         200

@@ -94,7 +94,7 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
             "</span> a short peak may have been missed</strong>",
             "<td>10 % of the poses</td><td></td>",
             "<tr class=\"doubt\"><th scope=\"row\">Hand–forearm heading unconfirmed</th><td>30 % of the poses</td>",
-            "</span> deviation and flexion may be off by any amount</strong>",
+            "</span> flexion and deviation may be far off</strong>",
             "3 of 7 marks flagged: check before relying on the angles.",
         ] {
             assert!(q.contains(shown), "{path}: {shown:?} in {q}");
@@ -121,7 +121,9 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
     assert!(q.contains("<th scope=\"row\">Mounting calibration</th><td>done</td>"));
     assert!(q.contains("<td>2.0 % of the time</td>"), "{q}");
     assert!(
-        q.contains("<th scope=\"row\">Hand–forearm heading unconfirmed</th><td>0 % of the poses</td>"),
+        q.contains(
+            "<th scope=\"row\">Hand–forearm heading unconfirmed</th><td>0 % of the poses</td>"
+        ),
         "{q}"
     );
     assert!(!q.contains("doubt"), "{q}");
