@@ -83,8 +83,9 @@ pub(crate) const QUALITY_COLUMNS: &str = "e.quality_field_rejected_share, \
     e.quality_frames_dropped_share, e.quality_mounting_calibrated, e.quality_heading_held_share, \
     e.quality_angle_uncertainty_deg, e.quality_relative_heading_unconfirmed_share";
 
-/// The marks of a row with [`QUALITY_COLUMNS`]; `None` when it has none (they are written all
-/// together, so the uncertainty stands for the set).
+/// The marks of a row with [`QUALITY_COLUMNS`]; `None` when it has none (they are written
+/// together, so the uncertainty stands for the set; only the unconfirmed share, which older
+/// clients do not send, can be NULL alone).
 pub(crate) fn quality_from_row(r: &AnyRow) -> Result<Option<Quality>, sqlx::Error> {
     if r.try_get::<Option<f64>, _>("quality_angle_uncertainty_deg")?
         .is_none()

@@ -11,9 +11,9 @@ pub const FIELD_REJECTED_DOUBT: f64 = 0.20;
 /// or more had no magnetic check of the relative heading.
 pub const RELATIVE_HEADING_HELD_DOUBT: f64 = 0.25;
 /// The hand–forearm heading unconfirmed beyond this share of the poses. Those poses' flexion and
-/// deviation may be off by any amount, and a maximum can come from one of them; up to 5 % is the
-/// few seconds of a one-minute evaluation started in a disturbed field before the wrist first
-/// moved (and the maxima come later), more is a large stretch of untrustworthy angles.
+/// deviation may be off by any amount, and a maximum can come from one of them. 5 % is 3 s of a
+/// one-minute evaluation, about a still start before the wrist first moves; beyond it a real
+/// stretch of the evaluation is in doubt. A judgement, not a measured limit.
 pub const RELATIVE_HEADING_UNCONFIRMED_DOUBT: f64 = 0.05;
 /// The pronation reference held (forearm near vertical) beyond this share of the poses.
 pub const HEADING_HELD_DOUBT: f64 = 0.25;
