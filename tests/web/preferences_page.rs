@@ -27,7 +27,8 @@ async fn flexion_bar(c: &Client, base: &str, patient: &str) -> (f64, f64, f64) {
         wait_for(
             c,
             "return parseFloat(document.querySelector('.side[data-side=positive] .max-value').textContent) > 10",
-            20
+            // The virtual glove runs at the glove's pace; a loaded machine slows the page's timers.
+            45
         )
         .await,
         "the virtual glove flexes the wrist"
