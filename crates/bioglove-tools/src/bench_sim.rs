@@ -10,8 +10,8 @@
 //! condition and movement: RMSE over the static holds, RMSE over everything, and the largest
 //! absolute error, in degrees.
 
-use std::collections::HashMap;
 use std::fmt::Write as _;
+use std::ops::ControlFlow;
 
 use anyhow::{Context, bail};
 use bioglove_core::fusion::{FilterConfig, ImuTracker};
@@ -25,11 +25,12 @@ use bioglove_sim::kinematics::random_misalignment;
 use bioglove_sim::scenario::{
     CALIBRATION_DURATION_S, CALIBRATION_FLEXION_END_S, CALIBRATION_NEUTRAL_END_S, LEAD_IN_S,
 };
-use bioglove_sim::{MagneticDisturbance, Scenario, SimConfig, TruthRow, simulate};
+use bioglove_sim::{MagneticDisturbance, Scenario, SimConfig, simulate};
 use nalgebra::UnitQuaternion;
 use serde::Serialize;
 
 use crate::args::{LimbArg, PlacementArg};
+use crate::scored_pairs::for_each_scored_pair;
 use crate::stats::{self, wrap_deg};
 use crate::tune::grid::parallel_map;
 
@@ -299,13 +300,6 @@ pub fn run_one(
     let sim =
         simulate(scenario, &config).with_context(|| format!("simulating {}", scenario.name))?;
 
-    // The truth row of each loop, found by the receive time of its arm frame.
-    let by_arm_time: HashMap<u64, &TruthRow> = sim
-        .truth
-        .iter()
-        .filter_map(|r| r.arm_receive_t_s.map(|t| (t.to_bits(), r)))
-        .collect();
-
     let mut setup = EvaluationSetup::new("bench", limb, placement);
     setup.profile = config.profile;
     setup.filter = args.filter;
@@ -317,73 +311,56 @@ pub fn run_one(
     }
     let mut session = EvaluationSession::new(setup, 0)
         .map_err(|e| anyhow::anyhow!("cannot start a session: {e}"))?;
-    let mut decoder = Decoder::with_profile(&config.profile);
-    let mut events = Vec::new();
     let mut errors = Errors::default();
-    let mut pairs = 0;
-    let mut last_hand_t_s = f64::NAN;
     let mut neutral_set = false;
-    for n in &sim.notifications {
-        events.clear();
-        decoder.push(&n.bytes, n.receive_t_s, &mut events);
-        for event in &events {
-            session.push_event(event);
-            let Event::Sample(sample) = event else {
-                continue;
-            };
-            if sample.imu == ImuId::Hand {
-                last_hand_t_s = sample.t_s;
+    let mut not_neutral_at_start = false;
+    for_each_scored_pair(&sim, &config.profile, &mut session, |session, row| {
+        if row.t_s < args.settle_s {
+            return Ok(ControlFlow::Continue(()));
+        }
+        if condition == Condition::MisalignedNeutral && !neutral_set {
+            if row.t_s < LEAD_IN_S - 1.0 {
+                return Ok(ControlFlow::Continue(()));
             }
-            if session.stats().pairs == pairs {
-                continue;
-            }
-            pairs = session.stats().pairs;
-            let Some(row) = by_arm_time.get(&sample.t_s.to_bits()) else {
-                continue;
-            };
-            // A pair must be the hand and arm frames of the same loop.
-            if row.hand_receive_t_s != Some(last_hand_t_s) || row.t_s < args.settle_s {
-                continue;
-            }
-            if condition == Condition::MisalignedNeutral && !neutral_set {
-                if row.t_s < LEAD_IN_S - 1.0 {
-                    continue;
-                }
-                let straight = [
-                    row.flexion_extension_deg,
-                    row.radial_ulnar_deg,
-                    row.pronation_supination_deg,
-                ]
-                .iter()
-                .all(|a| a.abs() < 0.5);
-                if !(row.static_hold && straight) {
-                    // The scenario does not start in the neutral pose: nothing to capture.
-                    return Ok(Vec::new());
-                }
-                session
-                    .set_neutral()
-                    .map_err(|e| anyhow::anyhow!("{}: set neutral: {e}", scenario.name))?;
-                neutral_set = true;
-                continue;
-            }
-            let live = session.live();
-            let (Some(thesis), Some(default)) = (live.thesis, live.anatomical) else {
-                continue;
-            };
-            let truth = [
+            let straight = [
                 row.flexion_extension_deg,
                 row.radial_ulnar_deg,
                 row.pronation_supination_deg,
-            ];
-            for (m, est) in [angles_array(&thesis.angles), angles_array(&default.angles)]
-                .iter()
-                .enumerate()
-            {
-                for k in 0..3 {
-                    errors[m][k].push((wrap_deg(est[k] - truth[k]), row.static_hold));
-                }
+            ]
+            .iter()
+            .all(|a| a.abs() < 0.5);
+            if !(row.static_hold && straight) {
+                not_neutral_at_start = true;
+                return Ok(ControlFlow::Break(()));
+            }
+            session
+                .set_neutral()
+                .map_err(|e| anyhow::anyhow!("{}: set neutral: {e}", scenario.name))?;
+            neutral_set = true;
+            return Ok(ControlFlow::Continue(()));
+        }
+        let live = session.live();
+        let (Some(thesis), Some(default)) = (live.thesis, live.anatomical) else {
+            return Ok(ControlFlow::Continue(()));
+        };
+        let truth = [
+            row.flexion_extension_deg,
+            row.radial_ulnar_deg,
+            row.pronation_supination_deg,
+        ];
+        for (m, est) in [angles_array(&thesis.angles), angles_array(&default.angles)]
+            .iter()
+            .enumerate()
+        {
+            for k in 0..3 {
+                errors[m][k].push((wrap_deg(est[k] - truth[k]), row.static_hold));
             }
         }
+        Ok::<_, anyhow::Error>(ControlFlow::Continue(()))
+    })?;
+    if not_neutral_at_start {
+        // The scenario does not start in the neutral pose: nothing to capture.
+        return Ok(Vec::new());
     }
     if errors[0][0].is_empty() {
         bail!(

@@ -18,17 +18,18 @@
 
 use std::collections::HashMap;
 use std::fmt::Write as _;
+use std::ops::ControlFlow;
 
 use anyhow::{Context, bail};
 use bioglove_core::fusion::FilterConfig;
-use bioglove_core::protocol::{Decoder, Event};
 use bioglove_core::session::{EvaluationSession, EvaluationSetup};
 use bioglove_core::{ImuId, Limb, Placement};
 use bioglove_sim::rng::SimRng;
-use bioglove_sim::{MagneticDisturbance, Scenario, SimConfig, TruthRow, simulate};
+use bioglove_sim::{MagneticDisturbance, Scenario, SimConfig, simulate};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 
+use crate::scored_pairs::for_each_scored_pair;
 use crate::stats;
 use crate::tune::grid::parallel_map;
 
@@ -183,11 +184,6 @@ fn run_case(
 ) -> anyhow::Result<Vec<CaseResult>> {
     let config = sim_config(case, scenario.duration_s);
     let sim = simulate(scenario, &config).with_context(|| format!("simulating case {index}"))?;
-    let by_arm_time: HashMap<u64, &TruthRow> = sim
-        .truth
-        .iter()
-        .filter_map(|r| r.arm_receive_t_s.map(|t| (t.to_bits(), r)))
-        .collect();
     let mut out = Vec::new();
     for (name, filter) in filters {
         let mut setup = EvaluationSetup::new("bench", config.limb, config.placement);
@@ -195,36 +191,10 @@ fn run_case(
         setup.filter = *filter;
         let mut session = EvaluationSession::new(setup, 0)
             .map_err(|e| anyhow::anyhow!("cannot start a session: {e}"))?;
-        let mut decoder = Decoder::with_profile(&config.profile);
-        let mut events = Vec::new();
-        let mut pairs = 0;
-        let mut last_hand_t_s = f64::NAN;
         // (time, |error|, trusted)
         let mut errors: Vec<(f64, f64, bool)> = Vec::new();
-        for n in &sim.notifications {
-            events.clear();
-            decoder.push(&n.bytes, n.receive_t_s, &mut events);
-            for event in &events {
-                session.push_event(event);
-                let Event::Sample(sample) = event else {
-                    continue;
-                };
-                if sample.imu == ImuId::Hand {
-                    last_hand_t_s = sample.t_s;
-                }
-                if session.stats().pairs == pairs {
-                    continue;
-                }
-                pairs = session.stats().pairs;
-                let Some(row) = by_arm_time.get(&sample.t_s.to_bits()) else {
-                    continue;
-                };
-                if row.hand_receive_t_s != Some(last_hand_t_s) {
-                    continue;
-                }
-                let Some(seg) = session.last_segments() else {
-                    continue;
-                };
+        for_each_scored_pair(&sim, &config.profile, &mut session, |session, row| {
+            if let Some(seg) = session.last_segments() {
                 let e = relative_heading_error_deg(
                     &seg.hand,
                     &seg.arm,
@@ -233,7 +203,8 @@ fn run_case(
                 );
                 errors.push((row.t_s, e.abs(), session.relative_heading_trusted()));
             }
-        }
+            Ok::<_, anyhow::Error>(ControlFlow::Continue(()))
+        })?;
         let Some(&(_, initial, _)) = errors.first() else {
             bail!("case {index}: no pair could be scored");
         };

@@ -7,6 +7,7 @@ pub mod bench_broad;
 pub mod bench_sim;
 pub mod bench_startup;
 pub mod replay;
+pub mod scored_pairs;
 pub mod simulate;
 pub mod stats;
 pub mod tune;
