@@ -133,6 +133,12 @@ pub async fn assert_accessible(c: &Client, page: &str) {
     assert!(v.is_empty(), "axe-core on {page}:\n{}", v.join("\n"));
 }
 
+/// Opens the sign-in page of `base` and signs in as `username` (see [`sign_in`]).
+pub async fn sign_in_at(c: &fantoccini::Client, base: &str, username: &str) {
+    c.goto(&format!("{base}/sign-in")).await.unwrap();
+    sign_in(c, username).await;
+}
+
 /// Fills in the sign-in form as `username` and waits for the evaluation table.
 pub async fn sign_in(c: &fantoccini::Client, username: &str) {
     c.find(Locator::Id("username"))

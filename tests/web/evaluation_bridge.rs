@@ -4,7 +4,7 @@
 //! the glove, ACK1–ACK3 come back) and uploads the evaluation with one raw-log record per frame.
 #![cfg(unix)]
 
-use crate::chrome::{Browser, assert_accessible, shot, sign_in};
+use crate::chrome::{Browser, assert_accessible, shot, sign_in_at};
 use crate::common::*;
 use crate::evaluation_page::{
     click_button, js, open_page, server_raw_log_records, start, wait_for, wait_on_server,
@@ -69,8 +69,7 @@ async fn the_page_records_through_the_serial_bridge() {
     .await;
     assert!(url.starts_with("ws://127.0.0.1:"), "{url}");
 
-    c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
-    sign_in(&c, "a1").await;
+    sign_in_at(&c, &app.base, "a1").await;
     open_page(&c).await;
     start(&c, "BRIDGE-01", "right").await;
     let address = c.find(Locator::Id("bridge-url")).await.unwrap();

@@ -3,7 +3,7 @@
 //! from the first trial to the second (one value changed), sent with each upload, and listed by
 //! the session page with the best trial first.
 
-use crate::chrome::{Browser, assert_accessible, shot, sign_in};
+use crate::chrome::{Browser, assert_accessible, shot, sign_in_at};
 use crate::common::*;
 use crate::evaluation_page::{
     click_button, dialog_values, js, open_page, start, wait_for, wait_on_server,
@@ -36,8 +36,7 @@ async fn two_trials_of_one_surgery(app: &TestApp) {
     let mut api = app.client();
     api.sign_in("a1", PW).await;
 
-    c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
-    sign_in(&c, "a1").await;
+    sign_in_at(&c, &app.base, "a1").await;
     open_page(&c).await;
     start(&c, "DBS-001", "right").await;
     click_button(&c, "Virtual glove").await;

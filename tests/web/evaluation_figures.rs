@@ -9,7 +9,7 @@
 //! p99, max), and the CPU use at the glove's 44 frames/s: the page's own main-thread time
 //! (decoding and drawing) and all of Chromium's processes (from /proc), per second of recording.
 
-use crate::chrome::{Browser, shot, sign_in};
+use crate::chrome::{Browser, shot, sign_in_at};
 use crate::common::*;
 use crate::evaluation_page::{FAKE_BLE, click_button, js, open_page, scenario, start, wait_for};
 use base64::Engine as _;
@@ -97,8 +97,7 @@ async fn evaluation_figures() {
         .collect();
     let ids = json!({"service": ble::SERVICE_UUID, "tx": ble::TX_CHARACTERISTIC_UUID, "rx": ble::RX_CHARACTERISTIC_UUID}).to_string();
 
-    c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
-    sign_in(&c, "a1").await;
+    sign_in_at(&c, &app.base, "a1").await;
     open_page(&c).await;
     start(&c, "FIG-001", "right").await;
     // No dropout: the whole replay at the glove's pace.

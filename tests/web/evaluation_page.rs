@@ -7,7 +7,7 @@
 //! recorded is lost) and its raw log's request is blocked after the evaluation was stored (sent
 //! again without doubling anything). Screenshots are kept.
 
-use crate::chrome::{Browser, assert_accessible, block_urls, set_offline, shot, sign_in};
+use crate::chrome::{Browser, assert_accessible, block_urls, set_offline, shot, sign_in_at};
 use crate::common::*;
 use base64::Engine as _;
 use bioglove_core::protocol::ble;
@@ -293,8 +293,7 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
         })
         .collect();
 
-    c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
-    sign_in(&c, "a1").await;
+    sign_in_at(&c, &app.base, "a1").await;
 
     // --- 1. Bluetooth with a dropout; finish dialog against the truth; Save & finish. --------
     open_page(&c).await;

@@ -3,7 +3,7 @@
 //! calibration panel against a fake Bluetooth glove that answers `cal` with ACK1–ACK3 as the
 //! virtual glove does, and one that never answers (the retries, then the failure).
 
-use crate::chrome::{Browser, assert_accessible, shot, sign_in};
+use crate::chrome::{Browser, assert_accessible, shot, sign_in_at};
 use crate::common::*;
 use crate::evaluation_page::{click_button, js, open_page, start, wait_for};
 use crate::on_both_engines;
@@ -33,8 +33,7 @@ async fn a_reload_keeps_modes_and_neutral(app: &TestApp) {
     };
     let c = browser.client.clone();
     let _f = Fixture::seed(&app.db).await;
-    c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
-    sign_in(&c, "a1").await;
+    sign_in_at(&c, &app.base, "a1").await;
     open_page(&c).await;
     start(&c, "RES-001", "right").await;
     click_button(&c, "Virtual glove").await;
@@ -175,8 +174,7 @@ async fn calibration_succeeds_and_times_out(app: &TestApp) {
     };
     let c = browser.client.clone();
     let _f = Fixture::seed(&app.db).await;
-    c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
-    sign_in(&c, "a1").await;
+    sign_in_at(&c, &app.base, "a1").await;
     open_page(&c).await;
     start(&c, "CAL-001", "right").await;
     let ids =

@@ -3,7 +3,7 @@
 //! keeps the evaluation; the clinician signs in in another tab and the page sends it, once, with
 //! its raw log, on the new session's CSRF token.
 
-use crate::chrome::{Browser, assert_accessible, shot, sign_in};
+use crate::chrome::{Browser, assert_accessible, shot, sign_in_at};
 use crate::common::*;
 use crate::evaluation_page::{
     click_button, js, open_page, server_evaluations, server_raw_log_records, start, wait_for,
@@ -41,8 +41,7 @@ async fn the_outbox_survives_the_end_of_the_sign_in(app: &TestApp) {
     let mut api = app.client();
     api.sign_in("a1", PW).await;
 
-    c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
-    sign_in(&c, "a1").await;
+    sign_in_at(&c, &app.base, "a1").await;
     open_page(&c).await;
     start(&c, "E2E-012", "right").await;
     click_button(&c, "Virtual glove").await;
@@ -136,8 +135,7 @@ async fn the_outbox_survives_the_end_of_the_sign_in(app: &TestApp) {
     let first = c.window().await.unwrap();
     let tab = c.new_window(true).await.unwrap();
     c.switch_to_window(tab.handle).await.unwrap();
-    c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
-    sign_in(&c, "a1").await;
+    sign_in_at(&c, &app.base, "a1").await;
     let items = wait_on_server(&mut api, "E2E-012", 1).await;
     assert_eq!(items.len(), 1, "sent once");
     assert_eq!(

@@ -3,7 +3,7 @@
 //! nothing stored; axe-core clean. The form works without JavaScript (plain POSTs, tested here
 //! over HTTP as well as in Chromium).
 
-use crate::chrome::{Browser, assert_accessible, shot, sign_in};
+use crate::chrome::{Browser, assert_accessible, shot, sign_in_at};
 use crate::common::*;
 use crate::evaluation_page::{click_button, js, open_page, start, wait_for};
 use crate::on_both_engines;
@@ -66,8 +66,7 @@ async fn preferences_set_the_evaluation_pages_targets(app: &TestApp) {
     let mut api = app.client();
     api.sign_in("a1", PW).await;
 
-    c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
-    sign_in(&c, "a1").await;
+    sign_in_at(&c, &app.base, "a1").await;
     c.find(Locator::LinkText("Preferences"))
         .await
         .expect("the account links to the preferences")

@@ -4,7 +4,7 @@
 //! "not recorded". The patient page judges changes by the evaluations' own uncertainty. And in
 //! headless Chromium, the pages with marks pass axe-core.
 
-use crate::chrome::{Browser, assert_accessible, shot, sign_in};
+use crate::chrome::{Browser, assert_accessible, shot, sign_in_at};
 use crate::common::*;
 use crate::on_both_engines;
 use fantoccini::Locator;
@@ -269,8 +269,7 @@ async fn pages_with_quality_marks_are_accessible() {
     )
     .await;
     attach_sim_raw_log(&app.db, id, "flexion_palm_down").await;
-    c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
-    sign_in(&c, "a1").await;
+    sign_in_at(&c, &app.base, "a1").await;
     for (path, name) in [
         (
             format!("/evaluations/{id}"),

@@ -2,7 +2,7 @@
 //! quality marks, the angle chart, notes) and a patient's history, over HTTP on both engines; and in headless Chromium, printed
 //! to PDF on A4 and US Letter (screenshots and PDFs kept as artifacts).
 
-use crate::chrome::{Browser, screenshots, sign_in};
+use crate::chrome::{Browser, screenshots, sign_in_at};
 use crate::common::*;
 use crate::on_both_engines;
 use bioglove_core::session::Targets;
@@ -181,8 +181,7 @@ async fn reports_print_to_pdf_on_a4_and_letter() {
     let app = TestApp::spawn(Engine::Sqlite).await.unwrap();
     let f = Fixture::seed(&app.db).await;
     let ids = plant(&app, &f).await;
-    c.goto(&format!("{}/sign-in", app.base)).await.unwrap();
-    sign_in(&c, "a1").await;
+    sign_in_at(&c, &app.base, "a1").await;
 
     c.goto(&format!(
         "{}/patient?institution={}&id=REPORT-1",
