@@ -16,6 +16,22 @@ async fn api_targets(api: &mut TestClient) -> Value {
     serde_json::from_str::<Value>(&r.body).unwrap()["targets"].clone()
 }
 
+/// After a form post: waits for the answer page's message, checks it says `message` and that the
+/// flexion input now reads `flexion` (the page reloads, so the old page must not be read).
+async fn assert_answer(c: &Client, message: &str, flexion: &str) {
+    let flash = c
+        .wait()
+        .for_element(Locator::Css(".flash"))
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(flash.contains(message), "{flash}");
+    let value = c.find(Locator::Id("target-flexion")).await.unwrap();
+    assert_eq!(value.prop("value").await.unwrap().as_deref(), Some(flexion));
+}
+
 /// Records with the virtual glove until some flexion is measured; the flexion bar's
 /// (maximum, % of target shown, target the module uses).
 async fn flexion_bar(c: &Client, base: &str, patient: &str) -> (f64, f64, f64) {
@@ -79,26 +95,7 @@ async fn preferences_set_the_evaluation_pages_targets(app: &TestApp) {
     flexion.clear().await.unwrap();
     flexion.send_keys("40").await.unwrap();
     click_button(&c, "Save targets").await;
-    // The form posts and the page reloads: wait for the answer's message, not the old page.
-    let flash = c
-        .wait()
-        .for_element(Locator::Css(".flash"))
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
-    assert!(flash.contains("Targets saved"), "{flash}");
-    assert_eq!(
-        c.find(Locator::Id("target-flexion"))
-            .await
-            .unwrap()
-            .prop("value")
-            .await
-            .unwrap()
-            .as_deref(),
-        Some("40")
-    );
+    assert_answer(&c, "Targets saved", "40").await;
     let t = api_targets(&mut api).await;
     assert_eq!(t["flexion"], 40.0, "stored through the API's store: {t}");
     assert_eq!(t["extension"], 70.0, "the others unchanged: {t}");
@@ -118,26 +115,7 @@ async fn preferences_set_the_evaluation_pages_targets(app: &TestApp) {
         .await
         .unwrap();
     click_button(&c, "Restore defaults").await;
-    // The form posts and the page reloads: wait for the answer's message, not the old page.
-    let flash = c
-        .wait()
-        .for_element(Locator::Css(".flash"))
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
-    assert!(flash.contains("Default targets restored"), "{flash}");
-    assert_eq!(
-        c.find(Locator::Id("target-flexion"))
-            .await
-            .unwrap()
-            .prop("value")
-            .await
-            .unwrap()
-            .as_deref(),
-        Some("80")
-    );
+    assert_answer(&c, "Default targets restored", "80").await;
     assert_eq!(api_targets(&mut api).await["flexion"], 80.0);
     let (max, pct, target) = flexion_bar(&c, &app.base, "PREF-002").await;
     assert_eq!(target, 80.0);
