@@ -288,32 +288,41 @@ fn tracker_maps_mag_axes_and_times_updates_from_receive_times() {
         angle_deg(&q, &start)
     );
 
-    // Rotate at 45 °/s about vertical with jittered receive times (mean 0.05 s) and no
-    // magnetometer (zero readings, rejected): the heading comes from the gyro alone and follows
-    // the elapsed time. A fixed 0.045 s per frame would be off by 22°.
+    // Rotate at 45 °/s about vertical, sampled every 0.05 s but received two at a time every
+    // 0.1 s, and with no magnetometer (zero readings, rejected): the heading comes from the gyro
+    // alone and follows the elapsed time. A fixed 0.045 s per frame is off by 22° after 5 s; the
+    // intervals between receive times (0 and 0.1 s) by far more. What the first bursts leave
+    // (the first frames' delays are unknown) stays, and nothing adds to it.
     let rate: f64 = 45.0;
-    let mut t: f64 = 10.0;
-    for i in 0..100 {
-        t += if i % 3 == 0 { 0.03 } else { 0.06 };
-        let truth =
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), (rate * (t - 10.0)).to_radians())
-                * start;
-        let (a, _) = still_readings(&truth);
+    let truth_at = |i: u32| {
+        UnitQuaternion::from_axis_angle(
+            &Vector3::z_axis(),
+            (rate * 0.05 * f64::from(i)).to_radians(),
+        ) * start
+    };
+    let mut err_after_5_s = f64::NAN;
+    for i in 1..=400_u32 {
+        let received = 10.0 + f64::from(i.div_ceil(2)) * 0.1;
+        let (a, _) = still_readings(&truth_at(i));
         tracker.push(&sample(
-            t,
+            received,
             a,
             Vector3::new(0.0, 0.0, rate),
             Vector3::zeros(),
         ));
+        if i == 100 {
+            err_after_5_s = angle_deg(&tracker.orientation(), &truth_at(i));
+        }
     }
-    let truth =
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), (rate * (t - 10.0)).to_radians())
-            * start;
-    let err = angle_deg(&tracker.orientation(), &truth);
-    assert!(err < 1.0, "{err}°");
+    let err_after_20_s = angle_deg(&tracker.orientation(), &truth_at(400));
+    assert!(err_after_5_s < 8.0, "{err_after_5_s}° after 5 s");
+    assert!(
+        (err_after_20_s - err_after_5_s).abs() < 1.0,
+        "{err_after_5_s}° after 5 s, {err_after_20_s}° after 20 s"
+    );
     assert_eq!(tracker.dt_fallbacks(), 0);
-    assert_eq!(tracker.mag_rejections(), 100);
-    assert_eq!(tracker.samples(), 101);
+    assert_eq!(tracker.mag_rejections(), 400);
+    assert_eq!(tracker.samples(), 401);
 }
 
 #[test]

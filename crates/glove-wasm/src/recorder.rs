@@ -496,6 +496,33 @@ mod tests {
     }
 
     #[test]
+    fn notifications_handed_over_in_bursts_give_the_same_maxima() {
+        // A busy page (or Bluetooth's connection events) takes several notifications at once:
+        // their receive times bunch up, by up to 250 ms here.
+        let sim = simulate(
+            &Scenario::by_name("flexion_palm_down").unwrap(),
+            &SimConfig::ideal(3),
+        )
+        .unwrap();
+        let truth = sim
+            .truth
+            .iter()
+            .map(|r| r.flexion_extension_deg)
+            .fold(0.0_f64, f64::max);
+        for burst_s in [0.05, 0.1, 0.25] {
+            let mut rec = Recorder::new(start(), 1_765_000_000_000).unwrap();
+            for n in &sim.notifications {
+                rec.push(&n.bytes, (n.receive_t_s / burst_s).ceil() * burst_s);
+            }
+            let shown = rec.view().maxima.flexion_deg;
+            assert!(
+                (shown - truth).abs() < 4.0,
+                "bursts of {burst_s} s: page {shown} vs truth {truth}"
+            );
+        }
+    }
+
+    #[test]
     fn a_resumed_recording_has_the_same_maxima_and_records() {
         let (rec, _) = recorded("flexion_palm_down");
         let (back, n) = Recorder::resume(start(), 1_765_000_000_000, rec.raw_log()).unwrap();

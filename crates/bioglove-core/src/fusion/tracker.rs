@@ -1,6 +1,7 @@
-//! One IMU's orientation from its stream of samples: axis mapping, dt from receive times,
-//! magnetometer plausibility gate, then the filter.
+//! One IMU's orientation from its stream of samples: axis mapping, the step from receive times
+//! ([`SampleClock`]), magnetometer plausibility gate, then the filter.
 
+use super::clock::SampleClock;
 use super::{FilterConfig, OrientationFilter, dps_to_rad_s};
 use crate::profile::DeviceProfile;
 use crate::sample::ImuSample;
@@ -399,13 +400,15 @@ impl MagGate {
 /// - [`ImuTracker::push_with_peer`] also passes the other IMU's latest [`MagObservation`], which
 ///   tells a local disturbance (the two disagree) from a changed room (they agree) when deciding
 ///   to re-seed the gate.
-/// - dt is the difference of consecutive receive times `t_s`. The profile's `fallback_dt_s`
-///   (0.045 s for the glove) is used instead when it cannot be trusted: for the first sample
-///   (where it is unused anyway: the first sample initialises), when a time is not finite, when
-///   time did not move forward (duplicate or reordered receive times), and when the gap exceeds
-///   [`MAX_DT_S`]. Each such case is counted in [`ImuTracker::dt_fallbacks`]. After a gap longer
-///   than [`MAX_DT_S`] the filter re-initialises from the reading (counted in
-///   [`ImuTracker::reinitialisations`]) when its magnetometer passes the gate.
+/// - dt is the loop period measured from the receive times ([`SampleClock`]): notifications
+///   that arrive in bursts do not make the steps uneven. The period measured so far (the
+///   profile's `fallback_dt_s`, 0.045 s for the glove, before any) is used instead when the
+///   times cannot give it: for the first sample (where it is unused anyway: the first sample
+///   initialises), when a time is not finite, when time went back, when it stood still before a
+///   period was measured, and when the gap exceeds [`MAX_DT_S`]. Each such case is counted in
+///   [`ImuTracker::dt_fallbacks`]. After a gap longer than [`MAX_DT_S`] the filter
+///   re-initialises from the reading (counted in [`ImuTracker::reinitialisations`]) when its
+///   magnetometer passes the gate.
 pub struct ImuTracker {
     config: FilterConfig,
     filter: Box<dyn OrientationFilter>,
@@ -415,7 +418,7 @@ pub struct ImuTracker {
     recent_turn_deg: f64,
     last_observation: Option<MagObservation>,
     field_heading_6d_rad: Option<f64>,
-    last_t_s: Option<f64>,
+    clock: SampleClock,
     dt_fallbacks: u64,
     reinitialisations: u64,
     samples: u64,
@@ -427,7 +430,7 @@ impl std::fmt::Debug for ImuTracker {
             .field("config", &self.config)
             .field("orientation", &self.filter.orientation())
             .field("gate", &self.gate)
-            .field("last_t_s", &self.last_t_s)
+            .field("period_s", &self.clock.period_s())
             .field("dt_fallbacks", &self.dt_fallbacks)
             .field("samples", &self.samples)
             .finish()
@@ -446,7 +449,7 @@ impl ImuTracker {
             recent_turn_deg: 0.0,
             last_observation: None,
             field_heading_6d_rad: None,
-            last_t_s: None,
+            clock: SampleClock::new(profile.fallback_dt_s),
             dt_fallbacks: 0,
             reinitialisations: 0,
             samples: 0,
@@ -573,24 +576,11 @@ impl ImuTracker {
 
     /// The step for this sample, and whether a gap longer than [`MAX_DT_S`] preceded it.
     fn next_dt(&mut self, t_s: f64) -> (f64, bool) {
-        let measured = match self.last_t_s {
-            Some(prev) if t_s.is_finite() => Some(t_s - prev),
-            _ => None,
-        };
-        if t_s.is_finite() {
-            // Even after a backwards jump, later frames are timed against the new clock.
-            self.last_t_s = Some(t_s);
+        let step = self.clock.step(t_s);
+        if step.fallback && self.samples > 0 {
+            self.dt_fallbacks += 1;
         }
-        match measured {
-            Some(dt) if dt > 0.0 && dt <= MAX_DT_S => (dt, false),
-            _ => {
-                if self.samples > 0 {
-                    self.dt_fallbacks += 1;
-                }
-                let long_gap = measured.is_some_and(|dt| dt > MAX_DT_S);
-                (self.profile.fallback_dt_s, long_gap)
-            }
-        }
+        (step.dt_s, step.long_gap)
     }
 
     /// The current orientation (sensor → earth, NWU); identity before the first usable sample.
