@@ -965,6 +965,10 @@ fn a_start_in_a_disturbed_field_is_flagged_and_follows_the_field_once_it_is_cons
         // Nothing has shown the relative heading yet while the sweep holds still.
         if k < 40 {
             assert!(!s.relative_heading_trusted(), "loop {k}");
+            assert!(
+                s.warnings().contains(&Warning::RelativeHeadingUnconfirmed),
+                "loop {k}: the page says so"
+            );
         }
         if k == 299 {
             unconfirmed_share = Some(s.quality().relative_heading_unconfirmed_share);
@@ -972,6 +976,10 @@ fn a_start_in_a_disturbed_field_is_flagged_and_follows_the_field_once_it_is_cons
         // Within 5 s of the field being the same at both IMUs, the angles follow it.
         if k >= 300 + 110 {
             assert!(s.relative_heading_trusted(), "loop {k}");
+            assert!(
+                !s.warnings().contains(&Warning::RelativeHeadingUnconfirmed),
+                "loop {k}"
+            );
             assert!(error < 3.0, "loop {k}: {error}°");
         }
     });
@@ -1024,6 +1032,10 @@ fn an_undisturbed_session_is_trusted_after_a_few_seconds_and_unchanged() {
         worst = worst.max(error);
         if k as f64 * DT >= 4.0 {
             assert!(s.relative_heading_trusted(), "loop {k}");
+            assert!(
+                !s.warnings().contains(&Warning::RelativeHeadingUnconfirmed),
+                "loop {k}"
+            );
         }
         assert!(
             s.quality().relative_heading_held_share == 0.0,

@@ -386,15 +386,21 @@ pub fn calibrate_mounting(
     let mut trackers =
         [ImuId::Hand, ImuId::Arm].map(|_| ImuTracker::new(FilterConfig::default(), config.profile));
     let margin = 0.3;
+    let mut last_imu = None;
     for n in &sim.notifications {
         events.clear();
         decoder.push(&n.bytes, n.receive_t_s, &mut events);
         for event in &events {
             let Event::Sample(sample) = event else {
                 hand = None;
+                last_imu = None;
                 continue;
             };
             let i = sample.imu.index();
+            // Hand and arm alternate: two of one in a row lost a frame of the other.
+            if last_imu.replace(sample.imu) == Some(sample.imu) {
+                trackers[1 - i].note_lost_frames(1);
+            }
             let peer = trackers[1 - i].mag_observation();
             let q = trackers[i].push_with_peer(sample, peer);
             match sample.imu {

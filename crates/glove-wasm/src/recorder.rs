@@ -97,6 +97,12 @@ pub fn warning_text(w: &Warning) -> String {
                 ImuId::Arm => "forearm",
             }
         ),
+        Warning::RelativeHeadingUnconfirmed => {
+            "Hand and forearm headings not confirmed yet (the magnetic field differs between the \
+             sensors or has not been checked): flex and deviate the wrist a few times; flexion \
+             and deviation may be off until then."
+                .into()
+        }
         Warning::SamplesRejected { total } => {
             format!("{total} samples with invalid numbers were refused.")
         }
@@ -498,9 +504,10 @@ mod tests {
     #[test]
     fn notifications_handed_over_in_bursts_give_the_same_maxima() {
         // A busy page (or Bluetooth's connection events) takes several notifications at once:
-        // their receive times bunch up, by up to 250 ms here.
+        // their receive times bunch up, by up to 250 ms here. Thumb up, flexion turns about the
+        // vertical, where only the magnetometer (slowly) corrects a wrong gyro step.
         let sim = simulate(
-            &Scenario::by_name("flexion_palm_down").unwrap(),
+            &Scenario::by_name("flexion_thumb_up").unwrap(),
             &SimConfig::ideal(3),
         )
         .unwrap();
@@ -520,6 +527,36 @@ mod tests {
                 "bursts of {burst_s} s: page {shown} vs truth {truth}"
             );
         }
+        // A page that stalls for 0.8 s (longer than a step is ever integrated) in the middle of
+        // the first flexion, then takes all it was sent meanwhile, 0.1 ms apart; the first
+        // flexion's maximum, just after.
+        let first_peak = sim
+            .truth
+            .iter()
+            .find(|r| r.flexion_extension_deg > truth - 0.5)
+            .unwrap()
+            .t_s;
+        let stall = (first_peak - 1.2)..(first_peak - 0.4);
+        let mut rec = Recorder::new(start(), 1_765_000_000_000).unwrap();
+        let mut held = 0;
+        for n in sim
+            .notifications
+            .iter()
+            .filter(|n| n.receive_t_s < first_peak + 0.3)
+        {
+            if stall.contains(&n.receive_t_s) {
+                held += 1;
+                rec.push(&n.bytes, stall.end + 1e-4 * f64::from(held));
+            } else {
+                rec.push(&n.bytes, n.receive_t_s);
+            }
+        }
+        assert!(held > 30, "{held} notifications held");
+        let shown = rec.view().maxima.flexion_deg;
+        assert!(
+            (shown - truth).abs() < 4.0,
+            "a stall: page {shown} vs truth {truth}"
+        );
     }
 
     #[test]

@@ -401,7 +401,8 @@ impl MagGate {
 ///   tells a local disturbance (the two disagree) from a changed room (they agree) when deciding
 ///   to re-seed the gate.
 /// - dt is the loop period measured from the receive times ([`SampleClock`]): notifications
-///   that arrive in bursts do not make the steps uneven. The period measured so far (the
+///   that arrive in bursts do not make the steps uneven. After frames of this IMU were lost
+///   ([`ImuTracker::note_lost_frames`]), the step spans them. The period measured so far (the
 ///   profile's `fallback_dt_s`, 0.045 s for the glove, before any) is used instead when the
 ///   times cannot give it: for the first sample (where it is unused anyway: the first sample
 ///   initialises), when a time is not finite, when time went back, when it stood still before a
@@ -419,6 +420,7 @@ pub struct ImuTracker {
     last_observation: Option<MagObservation>,
     field_heading_6d_rad: Option<f64>,
     clock: SampleClock,
+    lost_frames: u32,
     dt_fallbacks: u64,
     reinitialisations: u64,
     samples: u64,
@@ -450,6 +452,7 @@ impl ImuTracker {
             last_observation: None,
             field_heading_6d_rad: None,
             clock: SampleClock::new(profile.fallback_dt_s),
+            lost_frames: 0,
             dt_fallbacks: 0,
             reinitialisations: 0,
             samples: 0,
@@ -576,11 +579,17 @@ impl ImuTracker {
 
     /// The step for this sample, and whether a gap longer than [`MAX_DT_S`] preceded it.
     fn next_dt(&mut self, t_s: f64) -> (f64, bool) {
-        let step = self.clock.step(t_s);
+        let step = self.clock.step(t_s, std::mem::take(&mut self.lost_frames));
         if step.fallback && self.samples > 0 {
             self.dt_fallbacks += 1;
         }
         (step.dt_s, step.long_gap)
+    }
+
+    /// Says that a frame of this IMU was lost (the stream's structure shows it, e.g. two frames
+    /// of the other IMU in a row): the next sample's step spans it.
+    pub fn note_lost_frames(&mut self, frames: u32) {
+        self.lost_frames = self.lost_frames.saturating_add(frames);
     }
 
     /// The current orientation (sensor → earth, NWU); identity before the first usable sample.

@@ -359,8 +359,10 @@ impl EvaluationSession {
         let _ = self.log_writer.record(&record, &mut self.log);
 
         if self.last_imu == Some(sample.imu) {
+            // Hand and arm alternate: the other IMU's frame in between was lost.
             self.stats.dropped_frames += 1;
             self.last_drop_t_s = Some(sample.t_s);
+            self.trackers[1 - index].note_lost_frames(1);
         }
         self.last_imu = Some(sample.imu);
 
@@ -634,6 +636,9 @@ impl EvaluationSession {
                     out.push(Warning::PronationForearmNearVertical {
                         heading: a.heading_source,
                     });
+                }
+                if self.last_anatomical.is_some() && !self.relative_heading_trusted() {
+                    out.push(Warning::RelativeHeadingUnconfirmed);
                 }
             }
         }

@@ -200,6 +200,11 @@ pub enum Warning {
         /// Which IMU.
         imu: ImuId,
     },
+    /// Default method: the relative heading of hand and forearm has not been confirmed yet, by
+    /// a field that is the same at both IMUs or by the wrist's constraint
+    /// ([`super::EvaluationSession::relative_heading_trusted`]); flexion and deviation may be
+    /// off until then. Flexing and deviating the wrist lets the constraint find it.
+    RelativeHeadingUnconfirmed,
     /// Samples with NaN or infinite values were refused.
     SamplesRejected {
         /// Samples refused since the start.
