@@ -18,6 +18,7 @@ mod evaluation_dbs;
 mod evaluation_figures;
 mod evaluation_page;
 mod evaluation_resume_calibration;
+mod evaluation_serial;
 mod evaluation_sign_in_again;
 mod import_thesis;
 mod input;
