@@ -13,13 +13,17 @@
 //! is the least-squares slope of receive time against frame number over the last
 //! [`SampleClock::WINDOW`] frames, taken when those times lie close to their line; through bursts
 //! and stalls the last such period is kept (the glove's loop does not change), so a receiver
-//! that stalled and then hands over what it held gives each held frame its period. A stream that
-//! is bursty all along is followed slowly. Before any slope the mean interval of the stream so
-//! far is used. Lost frames are not guessed from
-//! the times (a stall looks the same): the caller says how many frames of this IMU were lost
-//! before a sample (the glove alternates hand and arm frames, so two of one IMU in a row show a
-//! lost frame of the other), and the step spans them, as the gyro should (in fast motion one lost
-//! step is over 10° that would otherwise never come back). A gap longer than
+//! that stalled and then hands over what it held gives each held frame its period. In a clean
+//! window the measured interval is used instead, within half a period of the expected step, with
+//! what that leaves out made up later, so the steps still add up to the time that passed. A
+//! stream that is bursty all along is followed slowly. Before any slope the mean interval of the
+//! stream so far is used.
+//!
+//! Lost frames are not guessed from the times (a stall looks the same): the caller says how many
+//! frames of this IMU were lost before a sample (the glove alternates hand and arm frames, so two
+//! of one IMU in a row show a lost frame of the other), and the step spans them, as the gyro
+//! should (in fast motion one lost step is over 10° that would otherwise never come back). A gap
+//! longer than
 //! [`super::MAX_DT_S`] (a dropout, or a stall so long that the filter had better start again from
 //! the reading) or a clock going back starts a new stream; the period measured so far is kept,
 //! since the glove's loop did not change.
@@ -51,6 +55,11 @@ pub struct SampleClock {
     period_s: f64,
     /// How `period_s` was measured (by an earlier stream, or this one).
     measured: Measured,
+    /// Whether the current window's receive times lie close to their line (and its slope is
+    /// the period).
+    window_clean: bool,
+    /// Receive time elapsed in this stream and not yet integrated, seconds.
+    owed_s: f64,
 }
 
 /// How a [`SampleClock`]'s period was measured.
@@ -84,6 +93,8 @@ impl SampleClock {
             stream_start_t_s: f64::NAN,
             period_s: fallback_dt_s,
             measured: Measured::Not,
+            window_clean: false,
+            owed_s: 0.0,
         }
     }
 
@@ -119,8 +130,20 @@ impl SampleClock {
         self.recent
             .push_back((last_index + 1 + u64::from(lost), t_s));
         let (period, from_times) = self.period(t_s);
+        let expected = period * (1.0 + f64::from(lost));
+        // In a clean window the interval is taken as measured, for it carries the loop's own
+        // jitter (on the simulator's glove that is worth a few rows of `bench sim`), but within
+        // half a period of the expected step; what that leaves out, or what a bursty window's
+        // steps of one period left out, is owed and made up in later clean steps, so the steps
+        // add up to the time that passed.
+        let dt_s = if self.window_clean {
+            (measured + self.owed_s).clamp(expected - 0.5 * period, expected + 0.5 * period)
+        } else {
+            expected
+        };
+        self.owed_s += measured - dt_s;
         Step {
-            dt_s: (period * (1.0 + f64::from(lost))).min(super::MAX_DT_S),
+            dt_s: dt_s.min(super::MAX_DT_S),
             fallback: !from_times,
             long_gap: false,
         }
@@ -128,6 +151,7 @@ impl SampleClock {
 
     /// The period for the frame just added, and whether the receive times gave it.
     fn period(&mut self, t_s: f64) -> (f64, bool) {
+        self.window_clean = false;
         if self.recent.len() >= Self::MIN_FRAMES
             && let Some((slope, clean)) = self.slope()
         {
@@ -135,6 +159,7 @@ impl SampleClock {
             // comes from a window that is mostly one burst (what a stalled receiver held back
             // arrives in a row, even evenly spaced).
             let plausible = (0.5..=2.0).contains(&(slope / self.period_s));
+            self.window_clean = clean && (plausible || self.measured == Measured::Not);
             match (self.measured, clean) {
                 (Measured::Not, true) => {
                     self.period_s = slope;
@@ -173,6 +198,7 @@ impl SampleClock {
         self.recent.clear();
         self.recent.push_back((0, t_s));
         self.stream_start_t_s = t_s;
+        self.owed_s = 0.0;
     }
 
     /// Least-squares slope of receive time against frame number, if positive and at most
@@ -223,20 +249,33 @@ mod tests {
     #[test]
     fn bursts_keep_the_period_of_a_clean_stretch() {
         for burst in [0.02, 0.05, 0.1, 0.25, 0.45] {
-            // 5 s received as sampled (Bluetooth's few milliseconds), then 60 s in bursts.
+            // 5 s received as sampled but for Bluetooth's few milliseconds, then 60 s in bursts.
             let mut clock = SampleClock::new(0.045);
             let clean = (0..125).map(|k| k as f64 * 0.04 + 0.003 * (k % 3) as f64);
             let times: Vec<f64> = clean
                 .chain(bursty(0.04, burst, 1500).into_iter().map(|t| t + 5.0))
                 .collect();
             let steps: Vec<Step> = times.iter().map(|&t| clock.step(t, 0)).collect();
-            for s in &steps[SampleClock::WINDOW..] {
+            assert!(steps[1..].iter().all(|s| !s.fallback && !s.long_gap));
+            // Intervals of a clean window are taken as measured, bursts' are not; either way
+            // the steps add up to the time that passed, within a burst and the 0.5 % that a
+            // period measured across the change to bursts can be off by.
+            for (a, b) in [(1, 125), (125, times.len())] {
+                let integrated: f64 = steps[a..b].iter().map(|s| s.dt_s).sum();
+                let elapsed = times[b - 1] - times[a - 1];
                 assert!(
-                    (s.dt_s - 0.04).abs() < 0.04 * 0.01,
-                    "burst {burst}: step {}",
-                    s.dt_s
+                    (integrated - elapsed).abs() < burst.max(0.01) + 0.005 * elapsed,
+                    "burst {burst}, frames {a}..{b}: {integrated} s for {elapsed} s"
                 );
-                assert!(!s.fallback && !s.long_gap);
+            }
+            if burst >= 0.1 {
+                for s in &steps[125 + SampleClock::WINDOW..] {
+                    assert!(
+                        (s.dt_s - 0.04).abs() < 0.04 * 0.01,
+                        "burst {burst}: step {}",
+                        s.dt_s
+                    );
+                }
             }
         }
     }
