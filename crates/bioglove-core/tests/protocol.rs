@@ -434,7 +434,7 @@ proptest! {
             angles_deg: Some(r.angles_deg.unwrap_or(RollPitchYaw { roll_deg: 0.0, pitch_deg: 0.0, yaw_deg: 0.0 })),
             ..r
         }).collect();
-        let log = RawLog { header: RawLogHeader::new(), records: records.clone() };
+        let log = RawLog { header: RawLogHeader::new(), records: records.clone(), marks: Vec::new() };
         let mut out = Vec::new();
         log.export_thesis(&mut out).unwrap();
         let text = String::from_utf8(out).unwrap();
@@ -477,6 +477,7 @@ fn thesis_export_matches_the_thesis_example_shape() {
             sample: s,
             angles_deg: Some(a),
         }],
+        marks: Vec::new(),
     };
     let mut out = Vec::new();
     log.export_thesis(&mut out).unwrap();

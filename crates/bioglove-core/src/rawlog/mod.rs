@@ -22,6 +22,10 @@
 //!   decimals, never decreasing), a space, the frame exactly as [`crate::protocol::encode_frame`]
 //!   writes it, and optionally the orientation the client estimated for it,
 //!   `roll;pitch;yaw#` in degrees (4 decimals) — the same tail as the thesis's lines.
+//! - Between records, optionally, a mark: the receive time, a space, `!` and a name of 1–32
+//!   characters `a-z`, `0-9`, `_` ([`RawLogMark`], well-known names in [`marks`]), for what the
+//!   user did at that time that a replay must do too (`12.345000 !mounting_calibration_start`).
+//!   Logs without marks read as before; readers older than marks refuse logs that have them.
 //!
 //! The thesis's app wrote only `*ax;…;mz#roll;pitch;yaw#` (or `+…`) per line, in a file named
 //! `patientID ddmmyyyy hhmmss`; [`RawLog::export_thesis`] and [`thesis_file_name`] produce
@@ -101,6 +105,38 @@ pub mod keys {
     pub const WRITER: &str = "writer";
 }
 
+/// Well-known mark names. A replay ignores the ones it does not know.
+pub mod marks {
+    /// The guided mounting calibration started ([`crate::wrist::mounting`]).
+    pub const MOUNTING_CALIBRATION_START: &str = "mounting_calibration_start";
+    /// The guided mounting calibration was cancelled.
+    pub const MOUNTING_CALIBRATION_CANCEL: &str = "mounting_calibration_cancel";
+}
+
+/// A mark between records: something done at receive time `t_s` that a replay repeats.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RawLogMark {
+    /// When, in the records' receive time, seconds.
+    pub t_s: f64,
+    /// What (see [`marks`]).
+    pub name: String,
+    /// How many records come before it.
+    pub before_record: usize,
+}
+
+/// Whether `name` can be a mark's name: 1–32 characters of `a-z`, `0-9`, `_`.
+pub fn is_mark_name(name: &str) -> bool {
+    is_key(name)
+}
+
+fn is_key(key: &str) -> bool {
+    !key.is_empty()
+        && key.len() <= MAX_KEY_LEN
+        && key
+            .bytes()
+            .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_')
+}
+
 const MAX_KEY_LEN: usize = 32;
 const MAX_VALUE_LEN: usize = 256;
 /// The most metadata entries a header holds. Real logs carry about ten; the cap keeps a hostile
@@ -165,12 +201,7 @@ impl RawLogHeader {
 
     /// Add `key=value`, checking both so the header always writes and re-reads.
     pub fn insert(&mut self, key: &str, value: &str) -> Result<(), MetaError> {
-        if key.is_empty()
-            || key.len() > MAX_KEY_LEN
-            || !key
-                .bytes()
-                .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_')
-        {
+        if !is_key(key) {
             return Err(MetaError::BadKey);
         }
         if value.len() > MAX_VALUE_LEN || value.chars().any(char::is_control) {
@@ -217,6 +248,9 @@ pub struct RawLog {
     pub header: RawLogHeader,
     /// Its records, in order.
     pub records: Vec<RawLogRecord>,
+    /// Its marks, in order.
+    #[serde(default)]
+    pub marks: Vec<RawLogMark>,
 }
 
 impl RawLog {
@@ -227,6 +261,7 @@ impl RawLog {
         Ok(RawLog {
             header: reader.header,
             records,
+            marks: reader.marks,
         })
     }
 
@@ -234,7 +269,14 @@ impl RawLog {
     /// parser would reject.
     pub fn write(&self, out: &mut Vec<u8>) -> Result<(), WriteError> {
         let mut writer = RawLogWriter::new(&self.header, out);
-        self.records.iter().try_for_each(|r| writer.record(r, out))
+        let mut marks = self.marks.iter().peekable();
+        for (i, r) in self.records.iter().enumerate() {
+            while let Some(m) = marks.next_if(|m| m.before_record <= i) {
+                writer.mark(m.t_s, &m.name, out)?;
+            }
+            writer.record(r, out)?;
+        }
+        marks.try_for_each(|m| writer.mark(m.t_s, &m.name, out))
     }
 
     /// Append the records in the thesis's format: `*ax;…;mz#roll;pitch;yaw#` (or `+…`), one
@@ -404,6 +446,59 @@ mod tests {
         assert_eq!(h.insert("note", "a=b; ok"), Ok(()));
         assert_eq!(h.insert("note", "again"), Err(MetaError::Duplicate));
         assert_eq!(h.get("note"), Some("a=b; ok"));
+    }
+
+    #[test]
+    fn marks_read_back_in_place_and_old_logs_have_none() {
+        assert!(parse(GOOD).unwrap().marks.is_empty());
+        let text = "bioglove-rawlog 1\n\
+            0.100000 *0.0000;0.0000;1.0000;0.00;0.00;0.00;1.00;2.00;3.00#\n\
+            0.120000 !mounting_calibration_start\n\
+            0.150000 +0.0000;0.0000;1.0000;0.00;0.00;0.00;1.00;2.00;3.00#\n\
+            0.150000 !mounting_calibration_cancel\n";
+        let log = parse(text).unwrap();
+        assert_eq!(log.records.len(), 2);
+        let seen: Vec<_> = log
+            .marks
+            .iter()
+            .map(|m| (m.t_s, m.name.as_str(), m.before_record))
+            .collect();
+        assert_eq!(
+            seen,
+            [
+                (0.12, marks::MOUNTING_CALIBRATION_START, 1),
+                (0.15, marks::MOUNTING_CALIBRATION_CANCEL, 2)
+            ]
+        );
+        // What is written reads back the same, marks in place.
+        let mut out = Vec::new();
+        log.write(&mut out).unwrap();
+        assert_eq!(String::from_utf8(out).unwrap(), text);
+        // The reader has a record's marks when it yields the record.
+        let mut reader = RawLogReader::new(text.as_bytes(), &ParseLimits::DEFAULT).unwrap();
+        reader.next().unwrap().unwrap();
+        assert!(reader.marks().is_empty());
+        reader.next().unwrap().unwrap();
+        assert_eq!(reader.marks().len(), 1);
+        assert!(reader.next().is_none());
+        assert_eq!(reader.marks().len(), 2);
+    }
+
+    #[test]
+    fn bad_marks_are_refused_by_reader_and_writer() {
+        let bad = |line: &str| parse(&format!("bioglove-rawlog 1\n0.5 !ok\n{line}\n")).err();
+        assert_eq!(bad("0.6 !Bad"), Some(RawLogError::BadMark { line: 3 }));
+        assert_eq!(bad("0.6 !"), Some(RawLogError::BadMark { line: 3 }));
+        assert_eq!(bad("0.4 !late"), Some(RawLogError::TimeWentBack { line: 3 }));
+        assert_eq!(bad("x !name"), Some(RawLogError::BadTime { line: 3 }));
+        let mut out = Vec::new();
+        let mut w = RawLogWriter::new(&RawLogHeader::new(), &mut out);
+        let before = out.len();
+        assert_eq!(w.mark(1.0, "two words", &mut out), Err(WriteError::BadMarkName));
+        assert_eq!(w.mark(f64::NAN, "ok", &mut out), Err(WriteError::BadTime));
+        assert_eq!(w.mark(1.0, "ok", &mut out), Ok(()));
+        assert_eq!(w.mark(0.5, "ok", &mut out), Err(WriteError::TimeWentBack));
+        assert_eq!(&out[before..], b"1.000000 !ok\n");
     }
 
     #[test]

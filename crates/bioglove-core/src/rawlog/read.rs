@@ -2,7 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{FORMAT_VERSION, MAGIC, MetaError, RawLogHeader, RawLogRecord, RollPitchYaw};
+use super::{
+    FORMAT_VERSION, MAGIC, MetaError, RawLogHeader, RawLogMark, RawLogRecord, RollPitchYaw,
+};
 use crate::protocol::{FrameError, parse_frame};
 
 /// Caps on what the parser accepts.
@@ -111,6 +113,12 @@ pub enum RawLogError {
         /// Line number.
         line: usize,
     },
+    /// A mark line whose name is not 1–32 characters of `a-z`, `0-9`, `_`.
+    #[error("line {line}: bad mark")]
+    BadMark {
+        /// Line number.
+        line: usize,
+    },
     /// An empty line.
     #[error("line {line}: empty line")]
     EmptyLine {
@@ -130,6 +138,8 @@ pub struct RawLogReader<'a> {
     limits: ParseLimits,
     last_t_s: Option<f64>,
     failed: bool,
+    records: usize,
+    pub(super) marks: Vec<RawLogMark>,
 }
 
 impl<'a> RawLogReader<'a> {
@@ -148,6 +158,8 @@ impl<'a> RawLogReader<'a> {
             limits: *limits,
             last_t_s: None,
             failed: false,
+            records: 0,
+            marks: Vec::new(),
         };
         let first = match reader.next_line() {
             None => return Err(RawLogError::NotARawLog),
@@ -184,6 +196,13 @@ impl<'a> RawLogReader<'a> {
     /// The metadata.
     pub fn header(&self) -> &RawLogHeader {
         &self.header
+    }
+
+    /// The marks read so far. When [`Iterator::next`] has returned record `n` (0-based), the
+    /// marks before it are all here (`before_record <= n`); the ones after the last record once
+    /// it has returned `None`.
+    pub fn marks(&self) -> &[RawLogMark] {
+        &self.marks
     }
 
     /// The next line, without its line end, and its number.
@@ -223,6 +242,40 @@ impl<'a> RawLogReader<'a> {
         })
     }
 
+    /// A record line, or `None` for a mark line (kept in `marks`).
+    fn parse_line(
+        &mut self,
+        line: usize,
+        text: &str,
+    ) -> Result<Option<RawLogRecord>, RawLogError> {
+        if let Some((time, name)) = text.split_once(" !") {
+            let t_s = self.parse_time(line, time)?;
+            if !super::is_mark_name(name) {
+                return Err(RawLogError::BadMark { line });
+            }
+            self.last_t_s = Some(t_s);
+            self.marks.push(RawLogMark {
+                t_s,
+                name: name.to_owned(),
+                before_record: self.records,
+            });
+            return Ok(None);
+        }
+        let record = self.parse_record(line, text)?;
+        self.records += 1;
+        Ok(Some(record))
+    }
+
+    fn parse_time(&self, line: usize, time: &str) -> Result<f64, RawLogError> {
+        let t_s = crate::protocol::frame::parse_number(time.as_bytes())
+            .filter(|t| t.is_finite())
+            .ok_or(RawLogError::BadTime { line })?;
+        if self.last_t_s.is_some_and(|last| t_s < last) {
+            return Err(RawLogError::TimeWentBack { line });
+        }
+        Ok(t_s)
+    }
+
     fn parse_record(&mut self, line: usize, text: &str) -> Result<RawLogRecord, RawLogError> {
         if text.is_empty() {
             return Err(RawLogError::EmptyLine { line });
@@ -231,12 +284,7 @@ impl<'a> RawLogReader<'a> {
             return Err(RawLogError::MetaAfterRecords { line });
         }
         let (time, rest) = text.split_once(' ').ok_or(RawLogError::BadTime { line })?;
-        let t_s = crate::protocol::frame::parse_number(time.as_bytes())
-            .filter(|t| t.is_finite())
-            .ok_or(RawLogError::BadTime { line })?;
-        if self.last_t_s.is_some_and(|last| t_s < last) {
-            return Err(RawLogError::TimeWentBack { line });
-        }
+        let t_s = self.parse_time(line, time)?;
         let rest = rest.as_bytes();
         let frame_end = rest
             .iter()
@@ -285,14 +333,20 @@ impl Iterator for RawLogReader<'_> {
     type Item = Result<RawLogRecord, RawLogError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        if self.failed {
-            return None;
+        while !self.failed {
+            let result = match self.next_line()? {
+                Ok((line, text)) => self.parse_line(line, text),
+                Err(e) => Err(e),
+            };
+            match result {
+                Ok(None) => {}
+                Ok(Some(record)) => return Some(Ok(record)),
+                Err(e) => {
+                    self.failed = true;
+                    return Some(Err(e));
+                }
+            }
         }
-        let result = match self.next_line()? {
-            Ok((line, text)) => self.parse_record(line, text),
-            Err(e) => Err(e),
-        };
-        self.failed = result.is_err();
-        Some(result)
+        None
     }
 }

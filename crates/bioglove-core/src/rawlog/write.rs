@@ -25,6 +25,9 @@ pub enum WriteError {
     /// finite time with the longest frame and angles stays under it.
     #[error("line longer than the parser's default cap")]
     LineTooLong,
+    /// A mark's name is not 1–32 characters of `a-z`, `0-9`, `_`.
+    #[error("mark name must be 1-32 characters of a-z, 0-9 and _")]
+    BadMarkName,
 }
 
 /// Writes a log record by record into a byte buffer (sans-IO: the caller stores or sends the
@@ -42,6 +45,22 @@ impl RawLogWriter {
             let _ = writeln!(out, "@{k}={v}");
         }
         RawLogWriter { last_t_s: None }
+    }
+
+    /// Append a mark line: `name` done at receive time `t_s` (see [`super::RawLogMark`]).
+    pub fn mark(&mut self, t_s: f64, name: &str, out: &mut Vec<u8>) -> Result<(), WriteError> {
+        if !t_s.is_finite() {
+            return Err(WriteError::BadTime);
+        }
+        if self.last_t_s.is_some_and(|last| t_s < last) {
+            return Err(WriteError::TimeWentBack);
+        }
+        if !super::is_mark_name(name) {
+            return Err(WriteError::BadMarkName);
+        }
+        let _ = writeln!(out, "{t_s:.6} !{name}");
+        self.last_t_s = Some(t_s);
+        Ok(())
     }
 
     /// Append one record line.
