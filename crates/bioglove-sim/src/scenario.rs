@@ -752,11 +752,12 @@ fn catalog() -> Vec<Scenario> {
 /// [0, [`CALIBRATION_NEUTRAL_END_S`]) neutral thumb-up and still, then flexion/extension until
 /// [`CALIBRATION_FLEXION_END_S`], then radial/ulnar deviation until
 /// [`CALIBRATION_DURATION_S`].
-pub const CALIBRATION_NEUTRAL_END_S: f64 = 3.0;
+/// The core's timing, so the motions line up with the steps the core expects.
+pub const CALIBRATION_NEUTRAL_END_S: f64 = bioglove_core::wrist::mounting::NEUTRAL_END_S;
 /// End of the calibration's flexion/extension step, seconds.
-pub const CALIBRATION_FLEXION_END_S: f64 = 9.0;
+pub const CALIBRATION_FLEXION_END_S: f64 = bioglove_core::wrist::mounting::FLEXION_END_S;
 /// Duration of the calibration procedure, seconds.
-pub const CALIBRATION_DURATION_S: f64 = 15.0;
+pub const CALIBRATION_DURATION_S: f64 = bioglove_core::wrist::mounting::DURATION_S;
 
 /// Keys going `base → +a → −a → +a → −a → base` between `start_s` and `end_s`.
 fn swing_keys(start_s: f64, end_s: f64, amplitude: f64) -> Track {
@@ -787,6 +788,50 @@ impl Scenario {
             name: "mounting_calibration".into(),
             description: "the mounting calibration: 3 s neutral thumb-up, 6 s flexion/extension ±40°, 6 s deviation ±20°".into(),
             duration_s: CALIBRATION_DURATION_S,
+            motion,
+            disturbances: Vec::new(),
+            rigidity: None,
+        }
+    }
+
+    /// The procedure begun `start_s` seconds in (still thumb-up until then), then, from 1 s
+    /// after it, flexion to 60° and extension to 50° and back (about 8 s, then 1 s still): a
+    /// recording of a calibration followed by a measurement.
+    pub fn mounting_calibration_then_flexion(start_s: f64) -> Scenario {
+        let thumb_up = PRON_POSTURES[0];
+        let mut motion = motion_with(&thumb_up, Dof::Flexion, Track::Constant(0.0));
+        let keys = |track: Track| match track {
+            Track::Keys(k) => k,
+            _ => Vec::new(),
+        };
+        let end = start_s + CALIBRATION_DURATION_S;
+        let mut flexion = keys(swing_keys(
+            start_s + CALIBRATION_NEUTRAL_END_S,
+            start_s + CALIBRATION_FLEXION_END_S,
+            40.0,
+        ));
+        for (t, value) in [
+            (1.0, 0.0),
+            (3.0, 60.0),
+            (4.5, 60.0),
+            (6.0, 0.0),
+            (7.0, -50.0),
+            (8.5, -50.0),
+            (9.5, 0.0),
+        ] {
+            flexion.push(Key {
+                t_s: end + t,
+                value,
+            });
+        }
+        motion.flexion_deg = Track::Keys(flexion);
+        motion.deviation_deg = swing_keys(start_s + CALIBRATION_FLEXION_END_S, end, 20.0);
+        Scenario {
+            name: "mounting_calibration_then_flexion".into(),
+            description: format!(
+                "{start_s} s still thumb-up, the mounting calibration, then flexion 60°, extension 50°"
+            ),
+            duration_s: end + 10.5,
             motion,
             disturbances: Vec::new(),
             rigidity: None,

@@ -489,12 +489,18 @@ mod tests {
         let bad = |line: &str| parse(&format!("bioglove-rawlog 1\n0.5 !ok\n{line}\n")).err();
         assert_eq!(bad("0.6 !Bad"), Some(RawLogError::BadMark { line: 3 }));
         assert_eq!(bad("0.6 !"), Some(RawLogError::BadMark { line: 3 }));
-        assert_eq!(bad("0.4 !late"), Some(RawLogError::TimeWentBack { line: 3 }));
+        assert_eq!(
+            bad("0.4 !late"),
+            Some(RawLogError::TimeWentBack { line: 3 })
+        );
         assert_eq!(bad("x !name"), Some(RawLogError::BadTime { line: 3 }));
         let mut out = Vec::new();
         let mut w = RawLogWriter::new(&RawLogHeader::new(), &mut out);
         let before = out.len();
-        assert_eq!(w.mark(1.0, "two words", &mut out), Err(WriteError::BadMarkName));
+        assert_eq!(
+            w.mark(1.0, "two words", &mut out),
+            Err(WriteError::BadMarkName)
+        );
         assert_eq!(w.mark(f64::NAN, "ok", &mut out), Err(WriteError::BadTime));
         assert_eq!(w.mark(1.0, "ok", &mut out), Ok(()));
         assert_eq!(w.mark(0.5, "ok", &mut out), Err(WriteError::TimeWentBack));

@@ -243,11 +243,7 @@ impl<'a> RawLogReader<'a> {
     }
 
     /// A record line, or `None` for a mark line (kept in `marks`).
-    fn parse_line(
-        &mut self,
-        line: usize,
-        text: &str,
-    ) -> Result<Option<RawLogRecord>, RawLogError> {
+    fn parse_line(&mut self, line: usize, text: &str) -> Result<Option<RawLogRecord>, RawLogError> {
         if let Some((time, name)) = text.split_once(" !") {
             let t_s = self.parse_time(line, time)?;
             if !super::is_mark_name(name) {

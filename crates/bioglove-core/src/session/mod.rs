@@ -20,6 +20,13 @@
 //! flexion/extension angle seen (0 if none), `max_extension` the largest magnitude of a negative
 //! one, and likewise for the other pairs. The rigidity maximum is the best window's improvement.
 //!
+//! **Mounting calibration.** [`EvaluationSession::start_mounting_calibration`] runs the guided
+//! procedure ([`GuidedMounting`]) on the pairs that follow, timed from the latest receive time
+//! and marked in the raw log so that a replay runs it too ([`EvaluationSession::apply_mark`]).
+//! When its time is up, a good estimate replaces the mounts and starts a new measurement of every
+//! maximum (the ones measured with the old mounts are not comparable); a failed one changes
+//! nothing.
+//!
 //! **Percent of target** is `value / target × 100` ([`Targets`], defaults from SPEC §4).
 //!
 //! **Frame losses.** A hand frame followed by another hand frame (or arm by arm) means a frame of
@@ -65,14 +72,14 @@ use crate::profile::{DeviceProfile, Limb, Placement, UnknownName};
 use crate::protocol::Event;
 use crate::rawlog::{
     self, ExportError, FileNameError, LogDateTime, MetaError, ParseLimits, RawLogError,
-    RawLogHeader, RawLogReader, RawLogRecord, RawLogWriter, RollPitchYaw,
+    RawLogHeader, RawLogMark, RawLogReader, RawLogRecord, RawLogWriter, RollPitchYaw, marks,
 };
 use crate::rigidity::RigidityMeter;
 use crate::sample::{ImuId, ImuSample};
 use crate::wrist::{
-    AnatomicalEstimator, AnatomicalOutput, AngleMethod, FieldPair, HeadingSource, Mounting,
-    MountingCalibration, NeutralReference, RelativeHeadingGuard, Segments, ThesisOutput,
-    WristAngles, WristError, thesis_angles,
+    AnatomicalEstimator, AnatomicalOutput, AngleMethod, FieldPair, GuidedMounting, GuidedProgress,
+    HeadingSource, Mounting, MountingCalibration, MountingError, NeutralReference,
+    RelativeHeadingGuard, Segments, ThesisOutput, WristAngles, WristError, thesis_angles,
 };
 
 mod quality;
@@ -139,6 +146,32 @@ pub enum SessionError {
     Export(ExportError),
 }
 
+/// The guided mounting calibration, as the page shows it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(tag = "state", rename_all = "snake_case")]
+pub enum MountingProcedure {
+    /// Running: where it is (at the latest receive time).
+    Running(GuidedProgress),
+    /// Done and in use: each IMU's distance from the nominal mount, degrees.
+    Succeeded {
+        /// The calibration now in use.
+        calibration: MountingCalibration,
+        /// The hand IMU's mount from the nominal one, degrees.
+        hand_from_nominal_deg: f64,
+        /// The forearm IMU's mount from the nominal one, degrees.
+        arm_from_nominal_deg: f64,
+    },
+    /// Done but refused; nothing changed.
+    Failed {
+        /// Why.
+        error: MountingError,
+        /// The same in words.
+        message: String,
+    },
+    /// Cancelled; nothing changed.
+    Cancelled,
+}
+
 /// The state of one pair of hand and arm data used for angles.
 #[derive(Debug, Clone, Copy)]
 struct ImuState {
@@ -174,6 +207,10 @@ pub struct EvaluationSession {
     last_pair_t_s: Option<f64>,
     /// Per IMU, the receive time at which the current run of rejected fields began.
     rejection_run_start_t_s: [Option<f64>; 2],
+    /// The guided mounting calibration while it runs.
+    guided_mounting: Option<GuidedMounting>,
+    /// The last one's outcome (or progress, while it runs).
+    mounting_procedure: Option<MountingProcedure>,
 }
 
 impl fmt::Debug for EvaluationSession {
@@ -285,6 +322,8 @@ impl EvaluationSession {
             heading_guard: RelativeHeadingGuard::new(),
             last_pair_t_s: None,
             rejection_run_start_t_s: [None; 2],
+            guided_mounting: None,
+            mounting_procedure: None,
             setup,
         })
     }
@@ -403,6 +442,7 @@ impl EvaluationSession {
     }
 
     fn process_pair(&mut self, hand: &ImuState, arm: &ImuState) {
+        self.feed_guided_mounting(hand, arm);
         let segments = self.segments(&hand.orientation, &arm.orientation);
         let dt = self
             .last_pair_t_s
@@ -682,6 +722,118 @@ impl EvaluationSession {
             ..self.quality
         };
         QualityMarks::from_counts(&counts, self.setup.mounting_calibration.is_some())
+    }
+
+    /// Starts the guided mounting calibration at the latest receive time (see the module docs)
+    /// and marks it in the raw log; one already running starts again. Needs a sample first.
+    pub fn start_mounting_calibration(&mut self) -> Result<(), SessionError> {
+        let t_s = self.last_t_s.ok_or(SessionError::NoOrientationYet)?;
+        // The time is the latest record's and the name a fixed word: the writer takes it.
+        let _ = self
+            .log_writer
+            .mark(t_s, marks::MOUNTING_CALIBRATION_START, &mut self.log);
+        let guided = GuidedMounting::new(self.setup.placement, t_s);
+        self.mounting_procedure = Some(MountingProcedure::Running(guided.progress(t_s)));
+        self.guided_mounting = Some(guided);
+        Ok(())
+    }
+
+    /// Stops a running guided mounting calibration (marked in the raw log); the mounts stay
+    /// as they were. Without one running it does nothing.
+    pub fn cancel_mounting_calibration(&mut self) {
+        if self.guided_mounting.take().is_some() {
+            if let Some(t_s) = self.last_t_s {
+                let _ =
+                    self.log_writer
+                        .mark(t_s, marks::MOUNTING_CALIBRATION_CANCEL, &mut self.log);
+            }
+            self.mounting_procedure = Some(MountingProcedure::Cancelled);
+        }
+    }
+
+    /// The guided mounting calibration's progress or last outcome; `None` before the first.
+    pub fn mounting_procedure(&self) -> Option<&MountingProcedure> {
+        self.mounting_procedure.as_ref()
+    }
+
+    /// Does what a raw log's mark says (a replay calls it where the mark stands, before the
+    /// record that follows it); marks it does not know are ignored.
+    pub fn apply_mark(&mut self, mark: &RawLogMark) {
+        match mark.name.as_str() {
+            marks::MOUNTING_CALIBRATION_START => {
+                let _ = self.start_mounting_calibration();
+            }
+            marks::MOUNTING_CALIBRATION_CANCEL => self.cancel_mounting_calibration(),
+            _ => {}
+        }
+    }
+
+    /// Replays a raw log: its records through [`EvaluationSession::push`] and its marks through
+    /// [`EvaluationSession::apply_mark`], in the log's order. Returns the records pushed; a
+    /// damaged line stops it with an error (the records before it stay pushed).
+    pub fn replay_raw_log(&mut self, raw_log: &[u8]) -> Result<usize, SessionError> {
+        let limits = ParseLimits {
+            max_bytes: raw_log.len().max(ParseLimits::DEFAULT.max_bytes),
+            ..ParseLimits::DEFAULT
+        };
+        let mut reader = RawLogReader::new(raw_log, &limits).map_err(SessionError::RawLog)?;
+        let (mut records, mut marks_done) = (0, 0);
+        while let Some(record) = reader.next() {
+            let record = record.map_err(SessionError::RawLog)?;
+            for mark in &reader.marks()[marks_done..] {
+                self.apply_mark(mark);
+            }
+            marks_done = reader.marks().len();
+            self.push(&record.sample);
+            records += 1;
+        }
+        for mark in &reader.marks()[marks_done..] {
+            self.apply_mark(mark);
+        }
+        Ok(records)
+    }
+
+    /// A pair for the guided mounting calibration; when its time is up, the outcome.
+    fn feed_guided_mounting(&mut self, hand: &ImuState, arm: &ImuState) {
+        let Some(guided) = &mut self.guided_mounting else {
+            return;
+        };
+        let t_s = arm.sample.t_s;
+        if !guided.is_over(t_s) {
+            guided.push(
+                t_s,
+                hand.sample.gyro_dps,
+                arm.sample.gyro_dps,
+                &hand.orientation,
+                &arm.orientation,
+            );
+            self.mounting_procedure = Some(MountingProcedure::Running(guided.progress(t_s)));
+            return;
+        }
+        let outcome = match guided.estimate() {
+            Ok(calibration) => {
+                self.set_mounting_calibration(Some(calibration));
+                for pair in Pair::ALL {
+                    self.modes[pair.index()] = PairMode::Live;
+                }
+                self.maxima = Maxima::default();
+                self.rigidity.reset();
+                self.last_rigidity_percent = None;
+                let [hand_from_nominal_deg, arm_from_nominal_deg] =
+                    calibration.deviation_from_nominal_deg(self.setup.placement);
+                MountingProcedure::Succeeded {
+                    calibration,
+                    hand_from_nominal_deg,
+                    arm_from_nominal_deg,
+                }
+            }
+            Err(error) => MountingProcedure::Failed {
+                message: error.to_string(),
+                error,
+            },
+        };
+        self.guided_mounting = None;
+        self.mounting_procedure = Some(outcome);
     }
 
     /// Uses a mounting calibration from now on (or the nominal mounts again with `None`). A

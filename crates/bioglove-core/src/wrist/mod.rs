@@ -97,7 +97,10 @@ pub use anatomical::{
     AnatomicalConfig, AnatomicalEstimator, AnatomicalOutput, HeadingSource, NeutralReference,
 };
 pub use constraint::{FieldPair, GuardOutput, RelativeHeadingGuard};
-pub use mounting::{CalibrationPhase, MountingCalibration, MountingCalibrator, MountingError};
+pub use mounting::{
+    CalibrationPhase, GuidedMounting, GuidedProgress, MountingCalibration, MountingCalibrator,
+    MountingError,
+};
 pub use thesis::{ThesisInputs, ThesisOutput, thesis_angles, thesis_angles_from_euler};
 
 /// The three signed wrist angles, in degrees, named by anatomy (see the module docs).

@@ -89,20 +89,31 @@ impl MountingCalibration {
     }
 }
 
+impl std::fmt::Display for CalibrationPhase {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            CalibrationPhase::Neutral => "neutral",
+            CalibrationPhase::FlexionExtension => "flexion/extension",
+            CalibrationPhase::Deviation => "deviation",
+        })
+    }
+}
+
 /// Why the calibration could not be computed.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, thiserror::Error)]
+#[serde(rename_all = "snake_case")]
 pub enum MountingError {
     /// A phase has too few samples.
-    #[error("the {0:?} step has too few samples (at least {MIN_SAMPLES})")]
+    #[error("the {0} step has too few samples (at least {MIN_SAMPLES})")]
     TooFewSamples(CalibrationPhase),
     /// The wrist moved during the neutral pose.
     #[error("the wrist moved during the neutral pose")]
     NotStill,
     /// A motion step had too little wrist motion to find its axis.
-    #[error("too little wrist motion in the {0:?} step")]
+    #[error("too little wrist motion in the {0} step")]
     TooLittleMotion(CalibrationPhase),
     /// The motion did not fit a hinge (another joint moved, or the wrong movement was made).
-    #[error("the {0:?} step does not look like that movement (fit residual {1:.0} %)")]
+    #[error("the {0} step does not look like that movement (fit residual {1:.0} %)")]
     PoorFit(CalibrationPhase, f64),
     /// The result is implausibly far from the nominal mount.
     #[error(
@@ -121,6 +132,119 @@ pub const MIN_MOTION_RATE_DPS: f64 = 20.0;
 pub const MAX_RESIDUAL: f64 = 0.25;
 /// Largest accepted distance of a mount from the nominal one, degrees.
 pub const MAX_FROM_NOMINAL_DEG: f64 = 45.0;
+
+/// End of the procedure's neutral step, seconds from its start.
+pub const NEUTRAL_END_S: f64 = 3.0;
+/// End of the flexion/extension step, seconds from the start.
+pub const FLEXION_END_S: f64 = 9.0;
+/// End of the deviation step and of the procedure, seconds from the start.
+pub const DURATION_S: f64 = 15.0;
+/// Samples this close to a step's start or end are left out: the user is still changing
+/// movement (and reacting to the instruction).
+pub const PHASE_MARGIN_S: f64 = 0.3;
+
+/// The step the procedure is in `elapsed_s` seconds after its start; `None` outside it.
+pub fn phase_at(elapsed_s: f64) -> Option<CalibrationPhase> {
+    if !(0.0..DURATION_S).contains(&elapsed_s) {
+        None
+    } else if elapsed_s < NEUTRAL_END_S {
+        Some(CalibrationPhase::Neutral)
+    } else if elapsed_s < FLEXION_END_S {
+        Some(CalibrationPhase::FlexionExtension)
+    } else {
+        Some(CalibrationPhase::Deviation)
+    }
+}
+
+/// A step's start and end, seconds from the procedure's start.
+pub fn phase_span(phase: CalibrationPhase) -> (f64, f64) {
+    match phase {
+        CalibrationPhase::Neutral => (0.0, NEUTRAL_END_S),
+        CalibrationPhase::FlexionExtension => (NEUTRAL_END_S, FLEXION_END_S),
+        CalibrationPhase::Deviation => (FLEXION_END_S, DURATION_S),
+    }
+}
+
+/// The guided procedure on a clock: each pair of samples goes to the step its receive time
+/// falls in (the margins left out), and after [`DURATION_S`] the estimate is made. The page,
+/// the benchmark and replays all run this one, so they agree.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GuidedMounting {
+    start_t_s: f64,
+    calibrator: MountingCalibrator,
+}
+
+/// Where a running procedure is.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GuidedProgress {
+    /// The current step (the last one once the time is up).
+    pub phase: CalibrationPhase,
+    /// Seconds left in this step.
+    pub phase_left_s: f64,
+    /// Seconds left in the procedure.
+    pub left_s: f64,
+    /// Share of the procedure done, 0–1.
+    pub done: f64,
+}
+
+impl GuidedMounting {
+    /// A procedure for a glove with the hand IMU at `placement`, started at receive time
+    /// `start_t_s`.
+    pub fn new(placement: Placement, start_t_s: f64) -> Self {
+        GuidedMounting {
+            start_t_s,
+            calibrator: MountingCalibrator::new(placement),
+        }
+    }
+
+    /// When it started (receive time, seconds).
+    pub fn start_t_s(&self) -> f64 {
+        self.start_t_s
+    }
+
+    /// One loop received at `t_s`: as [`MountingCalibrator::push`], into the step of `t_s`.
+    /// Loops outside the steps or within [`PHASE_MARGIN_S`] of a step's ends are not used.
+    pub fn push(
+        &mut self,
+        t_s: f64,
+        hand_gyro_dps: Vector3<f64>,
+        arm_gyro_dps: Vector3<f64>,
+        hand_sensor: &UnitQuaternion<f64>,
+        arm_sensor: &UnitQuaternion<f64>,
+    ) {
+        let elapsed = t_s - self.start_t_s;
+        let Some(phase) = phase_at(elapsed) else {
+            return;
+        };
+        let (from, to) = phase_span(phase);
+        if (from + PHASE_MARGIN_S..to - PHASE_MARGIN_S).contains(&elapsed) {
+            self.calibrator
+                .push(phase, hand_gyro_dps, arm_gyro_dps, hand_sensor, arm_sensor);
+        }
+    }
+
+    /// Whether the procedure's time is up at `t_s`.
+    pub fn is_over(&self, t_s: f64) -> bool {
+        t_s - self.start_t_s >= DURATION_S
+    }
+
+    /// Where it is at `t_s`.
+    pub fn progress(&self, t_s: f64) -> GuidedProgress {
+        let elapsed = (t_s - self.start_t_s).clamp(0.0, DURATION_S);
+        let phase = phase_at(elapsed).unwrap_or(CalibrationPhase::Deviation);
+        GuidedProgress {
+            phase,
+            phase_left_s: phase_span(phase).1 - elapsed,
+            left_s: DURATION_S - elapsed,
+            done: elapsed / DURATION_S,
+        }
+    }
+
+    /// The calibration from the loops so far.
+    pub fn estimate(&self) -> Result<MountingCalibration, MountingError> {
+        self.calibrator.estimate()
+    }
+}
 
 /// Collects the procedure's samples and computes the calibration.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -377,6 +501,35 @@ mod tests {
         procedure(&mut c, [flipped, arm]);
         let cal = c.estimate().unwrap();
         assert!(cal.hand.angle_to(&flipped).to_degrees() < 1.0, "{cal:?}");
+    }
+
+    #[test]
+    fn the_guided_clock_puts_loops_into_their_steps_without_the_margins() {
+        let id = UnitQuaternion::identity();
+        let mut g = GuidedMounting::new(Placement::Top, 100.0);
+        let mut t = 99.0;
+        while t < 117.0 {
+            g.push(t, Vector3::x(), Vector3::zeros(), &id, &id);
+            t += 0.05;
+        }
+        let c = &g.calibrator;
+        // 3 s − 2 × 0.3 s, 6 s − 0.6 s, 6 s − 0.6 s, at 20 loops a second.
+        for (phase, n) in [
+            (CalibrationPhase::Neutral, 48),
+            (CalibrationPhase::FlexionExtension, 108),
+            (CalibrationPhase::Deviation, 108),
+        ] {
+            assert!(
+                c.samples(phase).abs_diff(n) <= 1,
+                "{phase:?}: {}",
+                c.samples(phase)
+            );
+        }
+        assert!(!g.is_over(114.9) && g.is_over(115.0));
+        let p = g.progress(104.0);
+        assert_eq!(p.phase, CalibrationPhase::FlexionExtension);
+        assert!((p.phase_left_s - 5.0).abs() < 1e-9 && (p.left_s - 11.0).abs() < 1e-9);
+        assert_eq!(g.progress(200.0).left_s, 0.0);
     }
 
     #[test]
