@@ -17,14 +17,10 @@ use anyhow::{Context, bail};
 use bioglove_core::fusion::{FilterConfig, ImuTracker};
 use bioglove_core::protocol::{Decoder, Event};
 use bioglove_core::session::{EvaluationSession, EvaluationSetup};
-use bioglove_core::wrist::{
-    CalibrationPhase, MountingCalibration, MountingCalibrator, WristAngles,
-};
+use bioglove_core::wrist::{GuidedMounting, MountingCalibration, WristAngles};
 use bioglove_core::{ImuId, ImuSample, Limb, Placement};
 use bioglove_sim::kinematics::random_misalignment;
-use bioglove_sim::scenario::{
-    CALIBRATION_DURATION_S, CALIBRATION_FLEXION_END_S, CALIBRATION_NEUTRAL_END_S, LEAD_IN_S,
-};
+use bioglove_sim::scenario::LEAD_IN_S;
 use bioglove_sim::{MagneticDisturbance, Scenario, SimConfig, simulate};
 use nalgebra::UnitQuaternion;
 use serde::Serialize;
@@ -373,19 +369,20 @@ pub fn run_one(
 }
 
 /// Runs the mounting calibration procedure on the simulated glove of `config` and returns what
-/// it finds. Each phase leaves 0.3 s at its ends out (the movements start and stop there).
+/// it finds, through the core's [`GuidedMounting`] (the steps on the receive-time clock, their
+/// ends left out), as the session runs it.
 pub fn calibrate_mounting(
     config: &SimConfig,
     placement: Placement,
 ) -> anyhow::Result<MountingCalibration> {
     let sim = simulate(&Scenario::mounting_calibration(), config)?;
     let mut decoder = Decoder::with_profile(&config.profile);
-    let mut calibrator = MountingCalibrator::new(placement);
+    // The scenario's procedure starts at 0 s.
+    let mut guided = GuidedMounting::new(placement, 0.0);
     let mut events = Vec::new();
     let mut hand: Option<(ImuSample, UnitQuaternion<f64>)> = None;
     let mut trackers =
         [ImuId::Hand, ImuId::Arm].map(|_| ImuTracker::new(FilterConfig::default(), config.profile));
-    let margin = 0.3;
     for n in &sim.notifications {
         events.clear();
         decoder.push(&n.bytes, n.receive_t_s, &mut events);
@@ -401,27 +398,12 @@ pub fn calibrate_mounting(
                 ImuId::Hand => hand = Some((*sample, q)),
                 ImuId::Arm => {
                     let Some((h, hq)) = hand.take() else { continue };
-                    let t = sample.t_s;
-                    let phase = if (margin..CALIBRATION_NEUTRAL_END_S - margin).contains(&t) {
-                        CalibrationPhase::Neutral
-                    } else if (CALIBRATION_NEUTRAL_END_S + margin
-                        ..CALIBRATION_FLEXION_END_S - margin)
-                        .contains(&t)
-                    {
-                        CalibrationPhase::FlexionExtension
-                    } else if (CALIBRATION_FLEXION_END_S + margin..CALIBRATION_DURATION_S - margin)
-                        .contains(&t)
-                    {
-                        CalibrationPhase::Deviation
-                    } else {
-                        continue;
-                    };
-                    calibrator.push(phase, h.gyro_dps, sample.gyro_dps, &hq, &q);
+                    guided.push(sample.t_s, h.gyro_dps, sample.gyro_dps, &hq, &q);
                 }
             }
         }
     }
-    Ok(calibrator.estimate()?)
+    Ok(guided.estimate()?)
 }
 
 /// The report rows of one scenario and condition from its errors (`errors[method][movement]`:

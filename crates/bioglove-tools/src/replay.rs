@@ -22,7 +22,7 @@ use crate::args::{LimbArg, PlacementArg};
 use anyhow::{Context, bail};
 use bioglove_core::fusion::FilterConfig;
 use bioglove_core::protocol::{Decoder, DecoderStats, Event, MAX_FRAME_LEN, encode_sample};
-use bioglove_core::rawlog::{self, ParseLimits, RawLogHeader, RawLogReader};
+use bioglove_core::rawlog::{self, ParseLimits, RawLogHeader, RawLogMark, RawLogReader};
 use bioglove_core::session::{EvaluationSession, EvaluationSetup};
 use bioglove_core::wrist::AngleMethod;
 use bioglove_core::{ImuId, ImuSample, Limb, Placement};
@@ -96,6 +96,9 @@ pub struct ReplaySummary {
     /// Hand+arm pairs the session formed; each gives a CSV row unless it had no wrist angles
     /// (then a warning counts them).
     pub pairs: u64,
+    /// Whether a guided mounting calibration marked in the raw log succeeded (the maxima after
+    /// it are on its mounts).
+    pub mounting_calibrated: bool,
     /// What the input was.
     pub input_kind: InputKind,
     /// Angle method used.
@@ -223,7 +226,11 @@ pub fn replay(
     let mut pairs = 0;
     let mut rows = 0u64;
     let mut last_hand_t_s = f64::NAN;
-    for event in &input.events {
+    let mut marks = input.marks.iter().peekable();
+    for (i, event) in input.events.iter().enumerate() {
+        while let Some((_, mark)) = marks.next_if(|(before, _)| *before <= i) {
+            session.apply_mark(mark);
+        }
         session.push_event(event);
         let Event::Sample(sample) = event else {
             continue;
@@ -262,6 +269,9 @@ pub fn replay(
         )?;
         rows += 1;
     }
+    for (_, mark) in marks {
+        session.apply_mark(mark);
+    }
     let stats = session.stats();
     if rows < stats.pairs {
         warnings.push(format!(
@@ -292,6 +302,7 @@ pub fn replay(
         dropped: stats.dropped_frames,
         malformed: input.stats.malformed,
         pairs: stats.pairs,
+        mounting_calibrated: session.quality().mounting_calibrated,
         input_kind: input.kind,
         method: args.method.name(),
         filter: args.filter,
@@ -327,6 +338,8 @@ pub struct DecodedInput {
     pub stats: DecoderStats,
     /// The raw log's metadata (empty for a bare stream).
     pub header: RawLogHeader,
+    /// The raw log's marks, each with the number of events before it.
+    pub marks: Vec<(usize, RawLogMark)>,
     /// Problems that did not stop the decoding (a damaged raw log tail, …).
     pub warnings: Vec<String>,
 }
@@ -368,12 +381,18 @@ pub fn decode_input(bytes: &[u8], rate_hz: f64) -> anyhow::Result<DecodedInput> 
     let mut decoder = Decoder::new();
     let mut events = Vec::new();
     let mut warnings = Vec::new();
+    let mut marks = Vec::new();
     let (kind, header) = if bytes.starts_with(rawlog::MAGIC.as_bytes()) {
         let mut reader =
             RawLogReader::new(bytes, &ParseLimits::DEFAULT).context("not a readable raw log")?;
         let header = reader.header().clone();
         let mut frame = Vec::with_capacity(MAX_FRAME_LEN);
-        for record in reader.by_ref() {
+        while let Some(record) = reader.next() {
+            marks.extend(
+                reader.marks()[marks.len()..]
+                    .iter()
+                    .map(|m| (events.len(), m.clone())),
+            );
             match record {
                 Ok(r) => {
                     frame.clear();
@@ -386,6 +405,11 @@ pub fn decode_input(bytes: &[u8], rate_hz: f64) -> anyhow::Result<DecodedInput> 
                 }
             }
         }
+        marks.extend(
+            reader.marks()[marks.len()..]
+                .iter()
+                .map(|m| (events.len(), m.clone())),
+        );
         (InputKind::RawLog, header)
     } else {
         decoder.push(bytes, 0.0, &mut events);
@@ -425,6 +449,7 @@ pub fn decode_input(bytes: &[u8], rate_hz: f64) -> anyhow::Result<DecodedInput> 
         events,
         stats,
         header,
+        marks,
         warnings,
     })
 }
@@ -502,6 +527,60 @@ mod tests {
         );
         assert_eq!(d.stats.acks, 1);
         assert_eq!(d.samples_of(Arm).len(), 3);
+    }
+
+    #[test]
+    fn a_marked_mounting_calibration_is_run_again_with_the_same_maxima() {
+        use bioglove_sim::kinematics::random_misalignment;
+        use bioglove_sim::{Scenario, SensorModel, SimConfig, simulate};
+        let config = SimConfig {
+            misalignment_deg: random_misalignment(3, 15.0),
+            sensor: SensorModel::IDEAL,
+            ..SimConfig::ideal(3)
+        };
+        let sim = simulate(&Scenario::mounting_calibration_then_flexion(4.0), &config).unwrap();
+        let setup = EvaluationSetup::new("P-0042", Limb::Right, Placement::Top);
+        let mut live = EvaluationSession::new(setup, 0).unwrap();
+        let mut decoder = Decoder::new();
+        let mut events = Vec::new();
+        for n in &sim.notifications {
+            events.clear();
+            decoder.push(&n.bytes, n.receive_t_s, &mut events);
+            events.iter().for_each(|e| live.push_event(e));
+            if n.receive_t_s >= 4.0 && live.mounting_procedure().is_none() {
+                live.start_mounting_calibration().unwrap();
+            }
+        }
+        assert!(live.quality().mounting_calibrated);
+        let input = decode_input(live.raw_log(), 22.0).unwrap();
+        assert_eq!(input.marks.len(), 1);
+        let args = ReplayArgs {
+            input: PathBuf::new(),
+            method: AngleMethod::default(),
+            filter: FilterConfig::default(),
+            limb: None,
+            placement: None,
+            rate: 22.0,
+            out: PathBuf::new(),
+            json: true,
+        };
+        let summary = replay(&input, &args, &mut Vec::new()).unwrap();
+        assert!(summary.mounting_calibrated);
+        let m = live.maxima();
+        assert!(
+            (summary.max_flexion - m.flexion_deg).abs() < 0.5,
+            "{summary:?} {m:?}"
+        );
+        assert!((summary.max_extension - m.extension_deg).abs() < 0.5);
+        // Without its mark the log replays on the nominal mounts, to other maxima.
+        let mut plain = input.clone();
+        plain.marks.clear();
+        let summary = replay(&plain, &args, &mut Vec::new()).unwrap();
+        assert!(!summary.mounting_calibrated);
+        assert!(
+            (summary.max_flexion - m.flexion_deg).abs() > 2.0,
+            "{summary:?} {m:?}"
+        );
     }
 
     #[test]
