@@ -108,6 +108,18 @@ impl Evaluation {
         serde_json::to_string(&self.rec.calibration_step(t_s)).unwrap_or_default()
     }
 
+    /// Starts the guided mounting calibration ("Calibrate mounting"): its steps, progress and
+    /// outcome are the view's `mounting` ([`recorder::MountingView`]). Fails before the first
+    /// sample.
+    pub fn start_mounting_calibration(&mut self) -> Result<(), JsError> {
+        self.rec.start_mounting_calibration().map_err(js_err)
+    }
+
+    /// Stops the guided mounting calibration; nothing changes.
+    pub fn cancel_mounting_calibration(&mut self) {
+        self.rec.cancel_mounting_calibration();
+    }
+
     /// Takes the current pose as neutral.
     pub fn set_neutral(&mut self) -> Result<(), JsError> {
         self.rec.set_neutral().map_err(js_err)

@@ -8,10 +8,10 @@ use bioglove_core::calibration::{
 use bioglove_core::protocol::{Decoder, DecoderStats, Event};
 use bioglove_core::rawlog::{LogDateTime, ParseLimits, RawLogReader};
 use bioglove_core::session::{
-    EvaluationSession, EvaluationSetup, LiveView, Maxima, Methodology, Pair, PairMode,
-    SessionStats, Targets, Warning,
+    EvaluationSession, EvaluationSetup, LiveView, Maxima, Methodology, MountingProcedure, Pair,
+    PairMode, SessionStats, Targets, Warning,
 };
-use bioglove_core::wrist::{HeadingSource, Mounting};
+use bioglove_core::wrist::{CalibrationPhase, HeadingSource, Mounting, Segments};
 use bioglove_core::{ImuId, Limb, Placement};
 use bioglove_wire::{EvaluationUpload, FieldError, MovementTargets};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -57,6 +57,65 @@ pub struct View {
     pub flexion_rate_dps: Option<f64>,
     /// Bytes of raw log written so far.
     pub raw_log_bytes: usize,
+    /// The guided mounting calibration's progress or outcome; `None` before the first.
+    pub mounting: Option<MountingView>,
+}
+
+/// The guided mounting calibration as the page shows it: the session's state (`state`:
+/// `running`, `succeeded`, `failed`, `cancelled`, with its fields) and the words to show.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MountingView {
+    /// Where it is, or how it ended.
+    #[serde(flatten)]
+    pub procedure: MountingProcedure,
+    /// What to do now, while it runs.
+    pub instruction: Option<&'static str>,
+    /// The outcome in words, once it has ended.
+    pub outcome: Option<String>,
+}
+
+/// What the user does in a step of the guided mounting calibration.
+pub fn mounting_instruction(phase: CalibrationPhase) -> &'static str {
+    match phase {
+        CalibrationPhase::Neutral => "Forearm thumb up, wrist straight, keep still",
+        CalibrationPhase::FlexionExtension => {
+            "Bend the wrist up and down a few times, forearm still"
+        }
+        CalibrationPhase::Deviation => "Move the hand side to side a few times, wrist straight",
+    }
+}
+
+fn mounting_view(procedure: &MountingProcedure) -> MountingView {
+    let (instruction, outcome) = match procedure {
+        MountingProcedure::Running(p) => (Some(mounting_instruction(p.phase)), None),
+        MountingProcedure::Succeeded {
+            hand_from_nominal_deg,
+            arm_from_nominal_deg,
+            ..
+        } => (
+            None,
+            Some(format!(
+                "Mounting calibrated: the hand sensor sits {hand_from_nominal_deg:.1}° and the \
+                 forearm sensor {arm_from_nominal_deg:.1}° from the nominal mount. The maxima \
+                 start again."
+            )),
+        ),
+        MountingProcedure::Failed { message, .. } => (
+            None,
+            Some(format!(
+                "Mounting calibration failed: {message}. Nothing was changed; try again."
+            )),
+        ),
+        MountingProcedure::Cancelled => (
+            None,
+            Some("Mounting calibration cancelled; nothing was changed.".into()),
+        ),
+    };
+    MountingView {
+        procedure: procedure.clone(),
+        instruction,
+        outcome,
+    }
 }
 
 /// A warning and its text.
@@ -243,14 +302,22 @@ impl Recorder {
             max_bytes: raw_log.len().max(ParseLimits::DEFAULT.max_bytes),
             ..ParseLimits::DEFAULT
         };
-        let reader = RawLogReader::new(raw_log, &limits).map_err(|e| e.to_string())?;
-        let mut n = 0;
-        for record in reader {
+        let mut reader = RawLogReader::new(raw_log, &limits).map_err(|e| e.to_string())?;
+        let (mut n, mut marks_done) = (0, 0);
+        while let Some(record) = reader.next() {
             let record = record.map_err(|e| format!("raw log record {}: {e}", n + 1))?;
+            // The marks (the mounting calibration) where they stand, as a native replay does.
+            for mark in &reader.marks()[marks_done..] {
+                rec.session.apply_mark(mark);
+            }
+            marks_done = reader.marks().len();
             press_due(&mut rec);
             rec.note_gyro(record.sample.imu, record.sample.gyro_dps);
             rec.session.push(&record.sample);
             n += 1;
+        }
+        for mark in &reader.marks()[marks_done..] {
+            rec.session.apply_mark(mark);
         }
         press_due(&mut rec);
         for p in presses {
@@ -300,7 +367,33 @@ impl Recorder {
     }
 
     fn note_gyro(&mut self, imu: ImuId, gyro_dps: Vector3<f64>) {
-        self.last_gyro_dps[imu.index()] = Some(self.mounting.vector_to_segment(imu, &gyro_dps));
+        let in_segment = match &self.session.setup().mounting_calibration {
+            Some(c) => c.vector_to_segment(imu, &gyro_dps),
+            None => self.mounting.vector_to_segment(imu, &gyro_dps),
+        };
+        self.last_gyro_dps[imu.index()] = Some(in_segment);
+    }
+
+    /// The segments of two sensor orientations on the mounts in use.
+    fn segments(&self, hand: &UnitQuaternion<f64>, arm: &UnitQuaternion<f64>) -> Segments {
+        match &self.session.setup().mounting_calibration {
+            Some(c) => c.segments(hand, arm),
+            None => self.mounting.segments(hand, arm),
+        }
+    }
+
+    /// Starts the guided mounting calibration ("Calibrate mounting") at the latest sample's
+    /// receive time; its progress and outcome are in [`View::mounting`]. It is marked in the raw
+    /// log, so a resume and a native replay run it too.
+    pub fn start_mounting_calibration(&mut self) -> Result<(), String> {
+        self.session
+            .start_mounting_calibration()
+            .map_err(|_| "Connect the glove first: the calibration needs its samples.".to_owned())
+    }
+
+    /// Stops the guided mounting calibration; the mounts stay as they were.
+    pub fn cancel_mounting_calibration(&mut self) {
+        self.session.cancel_mounting_calibration();
     }
 
     /// Starts the magnetometer calibration (`cal` with the thesis's retries, then the hand and
@@ -372,7 +465,7 @@ impl Recorder {
     pub fn view(&self) -> View {
         let stats = self.session.stats();
         let segments = (stats.hand_samples > 0 && stats.arm_samples > 0).then(|| {
-            let s = self.mounting.segments(
+            let s = self.segments(
                 &self.session.orientation(ImuId::Hand),
                 &self.session.orientation(ImuId::Arm),
             );
@@ -400,6 +493,7 @@ impl Recorder {
             segments,
             flexion_rate_dps,
             raw_log_bytes: self.session.raw_log().len(),
+            mounting: self.session.mounting_procedure().map(mounting_view),
         }
     }
 
@@ -596,6 +690,173 @@ mod tests {
         assert_eq!(plain.view().live.flexion_extension.mode, PairMode::Live);
     }
 
+    /// The procedure started 4 s in, then flexion 60° and extension 50°, 15° misalignment.
+    fn calibration_recording(seed: u64) -> (Recorder, bioglove_sim::Simulation, SimConfig) {
+        let config = SimConfig {
+            misalignment_deg: bioglove_sim::kinematics::random_misalignment(seed, 15.0),
+            sensor: bioglove_sim::SensorModel::IDEAL,
+            ..SimConfig::ideal(seed)
+        };
+        let sim = simulate(&Scenario::mounting_calibration_then_flexion(4.0), &config).unwrap();
+        let mut rec = Recorder::new(start(), 1_765_000_000_000).unwrap();
+        assert!(rec.start_mounting_calibration().is_err(), "no sample yet");
+        let mut started = false;
+        for n in &sim.notifications {
+            rec.push(&n.bytes, n.receive_t_s);
+            if !started && n.receive_t_s >= 4.0 {
+                rec.start_mounting_calibration().unwrap();
+                started = true;
+            }
+        }
+        (rec, sim, config)
+    }
+
+    #[test]
+    fn the_guided_mounting_calibration_finds_15_degrees_and_resumes_the_same() {
+        let (rec, sim, config) = calibration_recording(7);
+        let view = rec.view();
+        let mounting = view.mounting.clone().expect("the procedure ran");
+        let MountingProcedure::Succeeded {
+            calibration,
+            hand_from_nominal_deg,
+            arm_from_nominal_deg,
+        } = mounting.procedure
+        else {
+            panic!("{mounting:?}");
+        };
+        for imu in ImuId::BOTH {
+            let truth = bioglove_core::wrist::nominal_mount(imu, Placement::Top)
+                * bioglove_sim::kinematics::misalignment(config.misalignment_deg[imu.index()]);
+            let off = calibration.mount(imu).angle_to(&truth).to_degrees();
+            assert!(off < 5.0, "{imu:?}: {off}°");
+        }
+        let outcome = mounting.outcome.unwrap();
+        assert!(
+            outcome.contains(&format!("{hand_from_nominal_deg:.1}°"))
+                && outcome.contains(&format!("{arm_from_nominal_deg:.1}°")),
+            "{outcome}"
+        );
+        let truth = sim.truth.iter().fold((0.0_f64, 0.0_f64), |(f, e), r| {
+            (
+                f.max(r.flexion_extension_deg),
+                e.max(-r.flexion_extension_deg),
+            )
+        });
+        assert!(
+            (view.maxima.flexion_deg - truth.0).abs() < 4.0,
+            "{:?}",
+            view.maxima
+        );
+        assert!(
+            (view.maxima.extension_deg - truth.1).abs() < 4.0,
+            "{:?}",
+            view.maxima
+        );
+        let draft = rec.draft("0b6f2d4e-3c1a-4f5e-9a7b-1c2d3e4f5a6b");
+        assert!(draft.quality.unwrap().mounting_calibrated);
+        assert_eq!(draft.validate(), Ok(()));
+        let json = serde_json::to_value(&view).unwrap();
+        assert_eq!(json["mounting"]["state"], "succeeded");
+
+        // A reload: the raw log's mark runs the procedure again, to the same mounts and maxima.
+        let (back, _) = Recorder::resume(start(), 1_765_000_000_000, rec.raw_log()).unwrap();
+        let b = back.view();
+        let Some(MountingProcedure::Succeeded {
+            calibration: again, ..
+        }) = b.mounting.map(|m| m.procedure)
+        else {
+            panic!("not resumed");
+        };
+        for imu in ImuId::BOTH {
+            assert!(
+                again
+                    .mount(imu)
+                    .angle_to(&calibration.mount(imu))
+                    .to_degrees()
+                    < 0.1
+            );
+        }
+        assert!((b.maxima.flexion_deg - view.maxima.flexion_deg).abs() < 0.5);
+        assert!((b.maxima.extension_deg - view.maxima.extension_deg).abs() < 0.5);
+        assert!(back.draft("x").quality.unwrap().mounting_calibrated);
+    }
+
+    #[test]
+    fn the_procedure_shows_its_steps_and_a_cancel_changes_nothing() {
+        let sim = simulate(
+            &Scenario::mounting_calibration_then_flexion(4.0),
+            &SimConfig::ideal(3),
+        )
+        .unwrap();
+        let mut rec = Recorder::new(start(), 1_765_000_000_000).unwrap();
+        let mut plain = Recorder::new(start(), 1_765_000_000_000).unwrap();
+        let mut instructions = Vec::new();
+        for n in &sim.notifications {
+            rec.push(&n.bytes, n.receive_t_s);
+            plain.push(&n.bytes, n.receive_t_s);
+            if instructions.is_empty() && n.receive_t_s >= 4.0 {
+                rec.start_mounting_calibration().unwrap();
+            }
+            if let Some(MountingView {
+                instruction: Some(i),
+                ..
+            }) = rec.view().mounting
+            {
+                if instructions.last() != Some(&i) {
+                    instructions.push(i);
+                }
+                if i.starts_with("Move the hand") {
+                    rec.cancel_mounting_calibration();
+                }
+            }
+        }
+        assert_eq!(
+            instructions,
+            [
+                "Forearm thumb up, wrist straight, keep still",
+                "Bend the wrist up and down a few times, forearm still",
+                "Move the hand side to side a few times, wrist straight",
+            ]
+        );
+        let m = rec.view().mounting.unwrap();
+        assert_eq!(m.procedure, MountingProcedure::Cancelled);
+        assert!(m.outcome.unwrap().contains("nothing was changed"));
+        assert_eq!(rec.view().maxima, plain.view().maxima);
+        assert!(!rec.draft("x").quality.unwrap().mounting_calibrated);
+    }
+
+    #[test]
+    fn too_little_motion_fails_with_its_reason_and_changes_nothing() {
+        // The glove lies still: nothing to find an axis in.
+        let sim = simulate(&Scenario::by_name("rest").unwrap(), &SimConfig::ideal(3)).unwrap();
+        assert!(sim.notifications.last().unwrap().receive_t_s > 20.0);
+        let mut rec = Recorder::new(start(), 1_765_000_000_000).unwrap();
+        let mut plain = Recorder::new(start(), 1_765_000_000_000).unwrap();
+        let mut started = false;
+        for n in &sim.notifications {
+            rec.push(&n.bytes, n.receive_t_s);
+            plain.push(&n.bytes, n.receive_t_s);
+            if !started && n.receive_t_s >= 2.0 {
+                rec.start_mounting_calibration().unwrap();
+                started = true;
+            }
+        }
+        let m = rec.view().mounting.unwrap();
+        assert!(
+            matches!(m.procedure, MountingProcedure::Failed { .. }),
+            "{m:?}"
+        );
+        let outcome = m.outcome.unwrap();
+        assert!(
+            outcome.contains("too little wrist motion in the flexion/extension step"),
+            "{outcome}"
+        );
+        assert!(outcome.contains("Nothing was changed"));
+        assert_eq!(rec.view().maxima, plain.view().maxima);
+        assert_eq!(rec.view().live.angles, plain.view().live.angles);
+        assert!(!rec.draft("x").quality.unwrap().mounting_calibrated);
+    }
+
     #[test]
     fn a_damaged_log_is_refused_on_resume() {
         let err = Recorder::resume(start(), 1_765_000_000_000, b"not a raw log\n").err();
@@ -644,7 +905,7 @@ mod tests {
             // What the core computed, unchanged.
             let core = rec.session.quality();
             assert_eq!(q, bioglove_wire::Quality::from(core));
-            // The page runs no mounting calibration, and says so.
+            // No guided mounting calibration was run, and the marks say so.
             assert!(!q.mounting_calibrated);
             assert!(q.angle_uncertainty_deg >= 5.0, "{q:?}");
             let json = serde_json::to_value(&draft).unwrap();
