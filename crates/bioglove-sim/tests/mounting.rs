@@ -41,7 +41,7 @@ fn record(sim: &Simulation, start: bool, cancel_s: Option<f64>) -> EvaluationSes
             session.push_event(event);
             if let Event::Sample(s) = event {
                 if !started && s.t_s >= START_S {
-                    session.start_mounting_calibration().unwrap();
+                    session.start_mounting_calibration(s.t_s).unwrap();
                     started = true;
                 }
                 if !cancelled && cancel_s.is_some_and(|c| s.t_s >= c) {
@@ -206,7 +206,7 @@ fn the_procedure_reports_its_steps_while_it_runs() {
     .unwrap();
     let mut session = session();
     assert!(
-        session.start_mounting_calibration().is_err(),
+        session.start_mounting_calibration(0.0).is_err(),
         "no sample yet"
     );
     let mut decoder = Decoder::new();
@@ -219,7 +219,7 @@ fn the_procedure_reports_its_steps_while_it_runs() {
             session.push_event(event);
         }
         if phases.is_empty() && n.receive_t_s >= START_S {
-            session.start_mounting_calibration().unwrap();
+            session.start_mounting_calibration(n.receive_t_s).unwrap();
         }
         if let Some(MountingProcedure::Running(p)) = session.mounting_procedure() {
             if phases.last() != Some(&p.phase) {
@@ -236,4 +236,45 @@ fn the_procedure_reports_its_steps_while_it_runs() {
             CalibrationPhase::Deviation
         ]
     );
+}
+
+#[test]
+fn a_press_after_the_latest_sample_is_marked_at_the_press_and_the_log_stays_readable() {
+    use bioglove_core::rawlog::{ParseLimits, RawLog, marks};
+    let sim = simulate(
+        &Scenario::mounting_calibration_then_flexion(START_S),
+        &misaligned(3),
+    )
+    .unwrap();
+    let mut session = session();
+    let mut decoder = Decoder::new();
+    let mut events = Vec::new();
+    let mut pressed_at = None;
+    for n in &sim.notifications {
+        events.clear();
+        // Once pressed, the next notifications carry a time before the press (a clock that
+        // went back): they are kept at the press's time.
+        let t = match pressed_at {
+            Some(p) if n.receive_t_s < p => n.receive_t_s - 0.5,
+            _ => n.receive_t_s,
+        };
+        decoder.push(&n.bytes, t, &mut events);
+        events.iter().for_each(|e| session.push_event(e));
+        if pressed_at.is_none() && n.receive_t_s >= START_S {
+            pressed_at = Some(n.receive_t_s + 0.2);
+            session.start_mounting_calibration(n.receive_t_s + 0.2).unwrap();
+        }
+    }
+    let pressed_at = pressed_at.unwrap();
+    assert!(session.stats().clock_went_back > 0);
+    let log = RawLog::parse(session.raw_log(), &ParseLimits::DEFAULT).unwrap();
+    let s = session.stats();
+    assert_eq!(log.records.len() as u64, s.hand_samples + s.arm_samples);
+    assert_eq!(log.marks.len(), 1);
+    assert_eq!(log.marks[0].name, marks::MOUNTING_CALIBRATION_START);
+    assert!((log.marks[0].t_s - pressed_at).abs() < 1e-6);
+    assert!(matches!(
+        session.mounting_procedure(),
+        Some(MountingProcedure::Succeeded { .. })
+    ));
 }

@@ -548,7 +548,7 @@ mod tests {
             decoder.push(&n.bytes, n.receive_t_s, &mut events);
             events.iter().for_each(|e| live.push_event(e));
             if n.receive_t_s >= 4.0 && live.mounting_procedure().is_none() {
-                live.start_mounting_calibration().unwrap();
+                live.start_mounting_calibration(n.receive_t_s).unwrap();
             }
         }
         assert!(live.quality().mounting_calibrated);

@@ -108,11 +108,11 @@ impl Evaluation {
         serde_json::to_string(&self.rec.calibration_step(t_s)).unwrap_or_default()
     }
 
-    /// Starts the guided mounting calibration ("Calibrate mounting"): its steps, progress and
-    /// outcome are the view's `mounting` ([`recorder::MountingView`]). Fails before the first
-    /// sample.
-    pub fn start_mounting_calibration(&mut self) -> Result<(), JsError> {
-        self.rec.start_mounting_calibration().map_err(js_err)
+    /// Starts the guided mounting calibration ("Calibrate mounting") at `t_s` (the clock of
+    /// [`Evaluation::push`]): its steps, progress and outcome are the view's `mounting`
+    /// ([`recorder::MountingView`]). Fails before the first sample.
+    pub fn start_mounting_calibration(&mut self, t_s: f64) -> Result<(), JsError> {
+        self.rec.start_mounting_calibration(t_s).map_err(js_err)
     }
 
     /// Stops the guided mounting calibration; nothing changes.

@@ -382,12 +382,12 @@ impl Recorder {
         }
     }
 
-    /// Starts the guided mounting calibration ("Calibrate mounting") at the latest sample's
-    /// receive time; its progress and outcome are in [`View::mounting`]. It is marked in the raw
+    /// Starts the guided mounting calibration ("Calibrate mounting") at `t_s` (seconds since
+    /// the start, the clock of [`Recorder::push`]); its progress and outcome are in [`View::mounting`]. It is marked in the raw
     /// log, so a resume and a native replay run it too.
-    pub fn start_mounting_calibration(&mut self) -> Result<(), String> {
+    pub fn start_mounting_calibration(&mut self, t_s: f64) -> Result<(), String> {
         self.session
-            .start_mounting_calibration()
+            .start_mounting_calibration(t_s)
             .map_err(|_| "Connect the glove first: the calibration needs its samples.".to_owned())
     }
 
@@ -699,12 +699,12 @@ mod tests {
         };
         let sim = simulate(&Scenario::mounting_calibration_then_flexion(4.0), &config).unwrap();
         let mut rec = Recorder::new(start(), 1_765_000_000_000).unwrap();
-        assert!(rec.start_mounting_calibration().is_err(), "no sample yet");
+        assert!(rec.start_mounting_calibration(0.0).is_err(), "no sample yet");
         let mut started = false;
         for n in &sim.notifications {
             rec.push(&n.bytes, n.receive_t_s);
             if !started && n.receive_t_s >= 4.0 {
-                rec.start_mounting_calibration().unwrap();
+                rec.start_mounting_calibration(n.receive_t_s).unwrap();
                 started = true;
             }
         }
@@ -795,7 +795,7 @@ mod tests {
             rec.push(&n.bytes, n.receive_t_s);
             plain.push(&n.bytes, n.receive_t_s);
             if instructions.is_empty() && n.receive_t_s >= 4.0 {
-                rec.start_mounting_calibration().unwrap();
+                rec.start_mounting_calibration(n.receive_t_s).unwrap();
             }
             if let Some(MountingView {
                 instruction: Some(i),
@@ -837,7 +837,7 @@ mod tests {
             rec.push(&n.bytes, n.receive_t_s);
             plain.push(&n.bytes, n.receive_t_s);
             if !started && n.receive_t_s >= 2.0 {
-                rec.start_mounting_calibration().unwrap();
+                rec.start_mounting_calibration(n.receive_t_s).unwrap();
                 started = true;
             }
         }

@@ -195,6 +195,7 @@ function draw() {
   chart.showRate(view.live.rigidity.mode === 'live');
   if (now - lastChartDraw > 100) { chart.draw(); lastChartDraw = now; }
   hand.show(view.segments);
+  showMounting(view.mounting);
   const t1 = performance.now();
   probe.busy_ms += t1 - t0;
   if (pendingSince) {
@@ -306,6 +307,47 @@ async function calibrationLoop() {
       status.textContent = 'Calibration failed: ' + step.message + '. Check the connection and try again.';
       $('cal-cancel').hidden = true;
   }
+}
+
+// --- mounting calibration (the core's guided procedure, timed on the samples' receive times) ---
+
+$('calibrate-mounting').addEventListener('click', () => {
+  if (!current) { return; }
+  try {
+    current.ev.start_mounting_calibration((Date.now() - current.entry.started_unix_ms) / 1000);
+  } catch (err) {
+    connStatus(String(err.message || err), 'warn');
+    return;
+  }
+  $('mounting').hidden = false;
+  $('mount-cancel').hidden = false;
+  draw();
+  $('mount-cancel').focus();
+});
+
+$('mount-cancel').addEventListener('click', () => {
+  if (!current) { return; }
+  current.ev.cancel_mounting_calibration();
+  draw();
+  $('calibrate-mounting').focus();
+});
+
+/** Draws the procedure's step, countdown and outcome (`view.mounting`, null before the first). */
+function showMounting(m) {
+  if (!m) { return; }
+  $('mounting').hidden = false;
+  const running = m.state === 'running';
+  for (const li of document.querySelectorAll('#mounting .cal-stages li')) {
+    if (running && li.dataset.phase === m.phase) { li.setAttribute('aria-current', 'step'); } else { li.removeAttribute('aria-current'); }
+  }
+  $('mount-instruction').textContent = running ? m.instruction : '';
+  $('mount-progress').value = running ? m.done : (m.state === 'succeeded' ? 1 : 0);
+  // Changed once a second at most, so the live region is not read out on every frame.
+  const status = running ? Math.ceil(m.phase_left_s) + ' s left in this step, ' + Math.ceil(m.left_s) + ' s in all.' : m.outcome;
+  if ($('mount-status').textContent !== status) { $('mount-status').textContent = status; }
+  $('mount-status').className = m.state === 'failed' ? 'error' : '';
+  $('mount-cancel').hidden = !running;
+  if (!running && document.activeElement === $('mount-cancel')) { $('calibrate-mounting').focus(); }
 }
 
 window.addEventListener('pagehide', () => { flush(); });

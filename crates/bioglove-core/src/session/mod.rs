@@ -21,8 +21,8 @@
 //! one, and likewise for the other pairs. The rigidity maximum is the best window's improvement.
 //!
 //! **Mounting calibration.** [`EvaluationSession::start_mounting_calibration`] runs the guided
-//! procedure ([`GuidedMounting`]) on the pairs that follow, timed from the latest receive time
-//! and marked in the raw log so that a replay runs it too ([`EvaluationSession::apply_mark`]).
+//! procedure ([`GuidedMounting`]) on the pairs that follow, timed from the press on the samples'
+//! receive-time clock and marked in the raw log so that a replay runs it too ([`EvaluationSession::apply_mark`]).
 //! When its time is up, a good estimate replaces the mounts and starts a new measurement of every
 //! maximum (the ones measured with the old mounts are not comparable); a failed one changes
 //! nothing.
@@ -724,14 +724,22 @@ impl EvaluationSession {
         QualityMarks::from_counts(&counts, self.setup.mounting_calibration.is_some())
     }
 
-    /// Starts the guided mounting calibration at the latest receive time (see the module docs)
-    /// and marks it in the raw log; one already running starts again. Needs a sample first.
-    pub fn start_mounting_calibration(&mut self) -> Result<(), SessionError> {
-        let t_s = self.last_t_s.ok_or(SessionError::NoOrientationYet)?;
-        // The time is the latest record's and the name a fixed word: the writer takes it.
+    /// Starts the guided mounting calibration at receive time `now_t_s` (the clock of the
+    /// samples; not before the latest sample's) and marks it in the raw log; one already running
+    /// starts again. Needs a sample first. Samples received later with an earlier time are taken
+    /// at the mark's time (counted in [`SessionStats::clock_went_back`]).
+    pub fn start_mounting_calibration(&mut self, now_t_s: f64) -> Result<(), SessionError> {
+        let last = self.last_t_s.ok_or(SessionError::NoOrientationYet)?;
+        let t_s = if now_t_s.is_finite() {
+            now_t_s.max(last)
+        } else {
+            last
+        };
+        // Not before the latest record, and a fixed word: the writer takes it.
         let _ = self
             .log_writer
             .mark(t_s, marks::MOUNTING_CALIBRATION_START, &mut self.log);
+        self.last_t_s = Some(t_s);
         let guided = GuidedMounting::new(self.setup.placement, t_s);
         self.mounting_procedure = Some(MountingProcedure::Running(guided.progress(t_s)));
         self.guided_mounting = Some(guided);
@@ -761,7 +769,7 @@ impl EvaluationSession {
     pub fn apply_mark(&mut self, mark: &RawLogMark) {
         match mark.name.as_str() {
             marks::MOUNTING_CALIBRATION_START => {
-                let _ = self.start_mounting_calibration();
+                let _ = self.start_mounting_calibration(mark.t_s);
             }
             marks::MOUNTING_CALIBRATION_CANCEL => self.cancel_mounting_calibration(),
             _ => {}
