@@ -11,7 +11,6 @@ use crate::chrome::{Browser, assert_accessible, block_urls, set_offline, shot, s
 use crate::common::*;
 use base64::Engine as _;
 use bioglove_core::protocol::ble;
-use bioglove_core::rawlog::{ParseLimits, RawLogReader};
 use bioglove_core::session::{EvaluationSession, EvaluationSetup};
 use bioglove_core::{Limb, Placement};
 use bioglove_sim::scenario::{Key, Track};
@@ -233,15 +232,10 @@ async fn replay_server_raw_log(
         .get(&format!("/api/v1/evaluations/{uuid}/raw-log"))
         .await;
     assert_eq!(r.status, 200, "raw log of {uuid}: {}", head(&r.body, 300));
-    let bytes = r.bytes.to_vec();
-    let limits = ParseLimits::DEFAULT;
     let mut session =
         EvaluationSession::new(EvaluationSetup::new("replay", limb, Placement::Top), 0).unwrap();
-    let mut n = 0;
-    for rec in RawLogReader::new(&bytes, &limits).expect("a raw log") {
-        session.push(&rec.expect("a valid record").sample);
-        n += 1;
-    }
+    // Its records and marks (a mounting calibration), as `bioglove replay` takes them.
+    let n = session.replay_raw_log(&r.bytes).expect("a valid raw log");
     (n, session.maxima())
 }
 

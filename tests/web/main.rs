@@ -16,6 +16,7 @@ mod edge;
 mod evaluation_bridge;
 mod evaluation_dbs;
 mod evaluation_figures;
+mod evaluation_mounting;
 mod evaluation_page;
 mod evaluation_resume_calibration;
 mod evaluation_sign_in_again;

@@ -262,7 +262,9 @@ fn a_press_after_the_latest_sample_is_marked_at_the_press_and_the_log_stays_read
         events.iter().for_each(|e| session.push_event(e));
         if pressed_at.is_none() && n.receive_t_s >= START_S {
             pressed_at = Some(n.receive_t_s + 0.2);
-            session.start_mounting_calibration(n.receive_t_s + 0.2).unwrap();
+            session
+                .start_mounting_calibration(n.receive_t_s + 0.2)
+                .unwrap();
         }
     }
     let pressed_at = pressed_at.unwrap();

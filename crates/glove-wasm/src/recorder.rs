@@ -699,7 +699,10 @@ mod tests {
         };
         let sim = simulate(&Scenario::mounting_calibration_then_flexion(4.0), &config).unwrap();
         let mut rec = Recorder::new(start(), 1_765_000_000_000).unwrap();
-        assert!(rec.start_mounting_calibration(0.0).is_err(), "no sample yet");
+        assert!(
+            rec.start_mounting_calibration(0.0).is_err(),
+            "no sample yet"
+        );
         let mut started = false;
         for n in &sim.notifications {
             rec.push(&n.bytes, n.receive_t_s);
