@@ -143,9 +143,8 @@ fn replay(
     let placement = header.get(keys::PLACEMENT).unwrap_or("top").parse()?;
     let setup = EvaluationSetup::new(patient_id, limb, placement);
     let mut session = EvaluationSession::new(setup, started_ms)?;
-    for record in reader {
-        session.push(&record?.sample);
-    }
+    // Records and marks (a mounting calibration), in order.
+    session.replay_raw_log(raw_log)?;
     let methodology = if session.maxima().rigidity_improvement_percent > 0.0 {
         Methodology::Passive
     } else {

@@ -272,19 +272,37 @@ impl LogChecker {
             (std::borrow::Cow::Owned(v), self.lines - 1)
         };
         let err = |e| FormatError::BiogloveV1(shifted(e, offset));
-        let reader = RawLogReader::new(&input, &limits).map_err(err)?;
-        for (i, record) in reader.enumerate() {
+        let mut reader = RawLogReader::new(&input, &limits).map_err(err)?;
+        // The batch's first line (a record or a mark) must not go back from the last batch's.
+        let went_back = |t: f64, last: Option<f64>| last.is_some_and(|last| t < last);
+        let back = FormatError::BiogloveV1(RawLogError::TimeWentBack {
+            line: self.lines + 1,
+        });
+        let mut batch_records = 0;
+        while let Some(record) = reader.next() {
             let r = record.map_err(err)?;
-            if i == 0
-                && let Some(last) = self.last_t_s
-                && r.sample.t_s < last
-            {
-                return Err(FormatError::BiogloveV1(RawLogError::TimeWentBack {
-                    line: self.lines + 1,
-                }));
+            if batch_records == 0 {
+                // Only the marks before this record are read yet.
+                let first_t = reader.marks().first().map_or(r.sample.t_s, |m| m.t_s);
+                if went_back(first_t, self.last_t_s) {
+                    return Err(back);
+                }
             }
             self.last_t_s = Some(r.sample.t_s);
             self.records += 1;
+            batch_records += 1;
+        }
+        if batch_records == 0
+            && let Some(m) = reader.marks().first()
+            && went_back(m.t_s, self.last_t_s)
+        {
+            return Err(back);
+        }
+        // Marks after the batch's last record carry the time on.
+        if let Some(m) = reader.marks().last()
+            && m.before_record == batch_records
+        {
+            self.last_t_s = Some(m.t_s);
         }
         Ok(())
     }
@@ -386,6 +404,61 @@ mod tests {
                 RawLogError::MetaAfterRecords { .. }
             ))
         ));
+    }
+
+    #[test]
+    fn marks_pass_and_their_times_are_checked_across_batches() {
+        let mut s = long_v1(20_000);
+        let end_t = 19_999.0 * 0.0227;
+        s.push_str(&format!(
+            "{:.6} !mounting_calibration_start\n",
+            end_t + 0.01
+        ));
+        s.push_str(&format!(
+            "{:.6} *0.0100;-0.0200;0.9800;1.50;0.00;-2.25;210.50;-35.00;410.25#\n",
+            end_t + 0.02
+        ));
+        for piece in [4096, 65_536, 1 << 22] {
+            let mut c = LogChecker::new();
+            for p in s.as_bytes().chunks(piece) {
+                c.push(p).unwrap();
+            }
+            let left = c.buf.len();
+            c.check(left).unwrap();
+            assert_eq!(c.records(), 20_001, "marks are not records");
+            assert_eq!(c.finish(), Ok(LogFormat::BiogloveV1));
+        }
+        // A mark earlier than the record before it, at the start of a later batch.
+        let mut s = long_v1(20_000);
+        s.push_str("0.000001 !mounting_calibration_start\n");
+        let e = check_in_pieces(s.as_bytes(), 65_536).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                FormatError::BiogloveV1(RawLogError::TimeWentBack { line: 20_003 })
+            ),
+            "{e}"
+        );
+        // A record earlier than a mark that ended the batch before.
+        let mut s = long_v1(20_000);
+        s.push_str(&format!("{:.6} !mounting_calibration_start\n", end_t + 5.0));
+        let batch_end = s.len();
+        s.push_str(&format!(
+            "{:.6} *0.0100;-0.0200;0.9800;1.50;0.00;-2.25;210.50;-35.00;410.25#\n",
+            end_t + 1.0
+        ));
+        let mut c = LogChecker::new();
+        c.push(&s.as_bytes()[..batch_end]).unwrap();
+        // What is left of it checked now, so the record starts a batch of its own.
+        let left = c.buf.len();
+        c.check(left).unwrap();
+        c.push(&s.as_bytes()[batch_end..]).unwrap();
+        assert!(matches!(
+            c.finish(),
+            Err(FormatError::BiogloveV1(RawLogError::TimeWentBack {
+                line: 20_004
+            }))
+        ),);
     }
 
     #[test]

@@ -214,6 +214,15 @@ mod tests {
             assert!(core_takes(line), "{}", String::from_utf8_lossy(line));
             assert_eq!(v1_record(line, None, MAX), None);
         }
+        // A mark line (not a record): the full check reads it.
+        assert_eq!(
+            v1_record(b"1.000000 !mounting_calibration_start", None, MAX),
+            None
+        );
+        assert_eq!(
+            v1_records(b"1.000000 !mounting_calibration_start\n", None, MAX),
+            None
+        );
         // Time going back, a truncated batch, an empty line.
         assert_eq!(v1_record(BARE, Some(13.0), MAX), None);
         assert_eq!(v1_records(RECORD, None, MAX), None);

@@ -27,7 +27,7 @@ fn replay(raw: &[u8], limb: Limb) -> Option<Vec<Point>> {
         max_bytes: raw.len().max(ParseLimits::DEFAULT.max_bytes),
         ..ParseLimits::DEFAULT
     };
-    let reader = RawLogReader::new(raw, &limits).ok()?;
+    let mut reader = RawLogReader::new(raw, &limits).ok()?;
     let placement = match reader.header().get(keys::PLACEMENT) {
         Some("palm") => Placement::Palm,
         _ => Placement::Top,
@@ -35,9 +35,14 @@ fn replay(raw: &[u8], limb: Limb) -> Option<Vec<Point>> {
     let mut session =
         EvaluationSession::new(EvaluationSetup::new("chart", limb, placement), 0).ok()?;
     let mut out = Vec::new();
-    let mut pairs = 0;
-    for record in reader {
+    let (mut pairs, mut marks_done) = (0, 0);
+    while let Some(record) = reader.next() {
         let record = record.ok()?;
+        // A mounting calibration marked in the log changes the angles after it, as on the page.
+        for mark in &reader.marks()[marks_done..] {
+            session.apply_mark(mark);
+        }
+        marks_done = reader.marks().len();
         session.push(&record.sample);
         if record.sample.imu == ImuId::Arm && session.stats().pairs > pairs {
             pairs = session.stats().pairs;
@@ -167,6 +172,48 @@ mod tests {
         assert_eq!(svg.matches("<polyline").count(), 3);
         assert!(!svg.contains("style="), "no inline styles under the CSP");
         assert!(svg.contains("<title"));
+    }
+
+    #[test]
+    fn a_marked_mounting_calibration_is_applied_to_the_chart() {
+        use bioglove_core::protocol::Decoder;
+        let config = SimConfig {
+            misalignment_deg: bioglove_sim::kinematics::random_misalignment(3, 15.0),
+            ..SimConfig::ideal(3)
+        };
+        let sim = simulate(&Scenario::mounting_calibration_then_flexion(4.0), &config).unwrap();
+        let setup = EvaluationSetup::new("P-1", Limb::Right, Placement::Top);
+        let mut session = EvaluationSession::new(setup, 0).unwrap();
+        let (mut decoder, mut events) = (Decoder::new(), Vec::new());
+        for n in &sim.notifications {
+            events.clear();
+            decoder.push(&n.bytes, n.receive_t_s, &mut events);
+            events.iter().for_each(|e| session.push_event(e));
+            if n.receive_t_s >= 4.0 && session.mounting_procedure().is_none() {
+                session.start_mounting_calibration(n.receive_t_s).unwrap();
+            }
+        }
+        let raw = session.raw_log();
+        // The largest flexion after the procedure (the truth's is 60°).
+        let peak = |raw: &[u8]| {
+            replay(raw, Limb::Right)
+                .unwrap()
+                .iter()
+                .filter(|p| p.t_s > 20.0)
+                .map(|p| p.angles[0])
+                .fold(0.0, f64::max)
+        };
+        let text = String::from_utf8(raw.to_vec()).unwrap();
+        let unmarked: String = text
+            .split_inclusive('\n')
+            .filter(|l| !l.contains(" !"))
+            .collect();
+        let (with, without) = (peak(raw), peak(unmarked.as_bytes()));
+        assert!((with - 60.0).abs() < 4.0, "{with}");
+        assert!(
+            (without - 60.0).abs() > (with - 60.0).abs() + 1.0,
+            "{without} vs {with}"
+        );
     }
 
     #[test]
