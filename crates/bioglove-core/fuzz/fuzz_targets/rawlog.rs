@@ -24,6 +24,7 @@ fuzz_target!(|data: &[u8]| {
                     let again = RawLog::parse(&out, &limits).expect("what was written parses");
                     assert_eq!(again.header, log.header);
                     assert_eq!(again.records.len(), log.records.len());
+                    assert_eq!(again.marks.len(), log.marks.len());
                 }
                 // Even values the parser took in short notation (`1e300`) write back: the
                 // encoder switches to exponent form for large magnitudes.
