@@ -97,7 +97,7 @@ fn mounting_view(procedure: &MountingProcedure) -> MountingView {
             Some(format!(
                 "Mounting calibrated: the hand sensor sits {hand_from_nominal_deg:.1}° and the \
                  forearm sensor {arm_from_nominal_deg:.1}° from the nominal mount. The maxima \
-                 start again."
+                 start again, and a neutral set before is cleared."
             )),
         ),
         MountingProcedure::Failed { message, .. } => (
@@ -383,8 +383,9 @@ impl Recorder {
     }
 
     /// Starts the guided mounting calibration ("Calibrate mounting") at `t_s` (seconds since
-    /// the start, the clock of [`Recorder::push`]); its progress and outcome are in [`View::mounting`]. It is marked in the raw
-    /// log, so a resume and a native replay run it too.
+    /// the start, the clock of [`Recorder::push`]); its progress and outcome are in
+    /// [`View::mounting`]. It is marked in the raw log, so a resume and a native replay run it
+    /// too.
     pub fn start_mounting_calibration(&mut self, t_s: f64) -> Result<(), String> {
         self.session
             .start_mounting_calibration(t_s)

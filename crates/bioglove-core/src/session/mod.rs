@@ -22,10 +22,10 @@
 //!
 //! **Mounting calibration.** [`EvaluationSession::start_mounting_calibration`] runs the guided
 //! procedure ([`GuidedMounting`]) on the pairs that follow, timed from the press on the samples'
-//! receive-time clock and marked in the raw log so that a replay runs it too ([`EvaluationSession::apply_mark`]).
-//! When its time is up, a good estimate replaces the mounts and starts a new measurement of every
-//! maximum (the ones measured with the old mounts are not comparable); a failed one changes
-//! nothing.
+//! receive-time clock and marked in the raw log, so that a replay runs it too
+//! ([`EvaluationSession::apply_mark`]). When its time is up, a good estimate replaces the mounts
+//! and starts a new measurement of every maximum (the ones measured with the old mounts are not
+//! comparable; a captured neutral is cleared too); a failed one changes nothing.
 //!
 //! **Percent of target** is `value / target × 100` ([`Targets`], defaults from SPEC §4).
 //!
