@@ -357,6 +357,29 @@ impl DecodedInput {
     pub fn samples_of(&self, imu: ImuId) -> Vec<ImuSample> {
         self.samples().filter(|s| s.imu == imu).copied().collect()
     }
+
+    /// Per sample of [`DecodedInput::samples_of`], how many frames of that IMU the stream's
+    /// structure shows were lost just before it, counted as the evaluation session counts them
+    /// (two frames of the other IMU in a row lost one; a calibration answer starts afresh), so a
+    /// tracker run over one IMU can span them as the session's does.
+    pub fn lost_before_of(&self, imu: ImuId) -> Vec<u32> {
+        let mut out = Vec::new();
+        let (mut last, mut lost) = (None, 0u32);
+        for event in &self.events {
+            match event {
+                Event::Ack(_) => last = None,
+                Event::Sample(s) => {
+                    if last.replace(s.imu) == Some(s.imu) && s.imu != imu {
+                        lost += 1;
+                    }
+                    if s.imu == imu {
+                        out.push(std::mem::take(&mut lost));
+                    }
+                }
+            }
+        }
+        out
+    }
 }
 
 /// Reads and decodes a recording file (see [`decode_input`]).
@@ -527,6 +550,20 @@ mod tests {
         );
         assert_eq!(d.stats.acks, 1);
         assert_eq!(d.samples_of(Arm).len(), 3);
+    }
+
+    #[test]
+    fn lost_frames_are_counted_from_the_stream_structure_as_the_session_counts_them() {
+        use ImuId::{Arm, Hand};
+        // Two arms in a row lost a hand frame, three hands in a row two arm frames; the
+        // calibration answer starts the alternation afresh (arm, answer, arm loses nothing).
+        let mut bytes = stream(&[Hand, Arm, Arm, Hand, Hand, Hand, Arm]);
+        bytes.extend_from_slice(b"\r\nACK1");
+        bytes.extend(stream(&[Arm, Hand]));
+        let d = decode_input(&bytes, 20.0).unwrap();
+        assert_eq!(d.lost_before_of(Hand), vec![0, 1, 0, 0, 0]);
+        assert_eq!(d.lost_before_of(Arm), vec![0, 0, 2, 0]);
+        assert_eq!(d.lost_before_of(Hand).len(), d.samples_of(Hand).len());
     }
 
     #[test]

@@ -687,10 +687,14 @@ fn load_dataset(
             imu_name(imu)
         );
     }
+    // Frames lost before each sample, so the tracker's steps are the session's; with made-up
+    // times every step is one period and none is lost.
+    let mut lost_before = input.lost_before_of(imu);
     if let Some(dt) = args.fixed_dt {
         for (k, s) in samples.iter_mut().enumerate() {
             s.t_s = k as f64 * dt;
         }
+        lost_before.clear();
     }
     let truth = truth::TruthTable::read(truth_path)?;
     // A bare stream's times are made up from --rate: matched to a simulator truth's receive
@@ -727,6 +731,7 @@ fn load_dataset(
         args.offset,
         DeviceProfile::GLOVE,
     )
+    .and_then(|d| d.with_lost_frames(lost_before))
     .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     let scored = restrict(&dataset.scored, &aligned.covered);
     if scored.len() < 2 {

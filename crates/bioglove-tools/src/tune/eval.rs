@@ -45,6 +45,9 @@ pub struct Dataset {
     pub offset_samples: [Vec<usize>; 3],
     /// Device profile the trackers use (axis mapping, fallback dt).
     pub profile: DeviceProfile,
+    /// Per sample, the frames of this IMU lost just before it (the tracker's step spans them);
+    /// empty: none known.
+    pub lost_before: Vec<u32>,
 }
 
 impl Dataset {
@@ -80,9 +83,19 @@ impl Dataset {
             scored: Vec::new(),
             offset_samples: Default::default(),
             profile,
+            lost_before: Vec::new(),
         };
         d.set_scored((lo..hi).collect(), offset);
         Ok(d)
+    }
+
+    /// Says how many frames were lost before each sample (see [`Dataset::lost_before`]).
+    pub fn with_lost_frames(mut self, lost_before: Vec<u32>) -> Result<Dataset, String> {
+        if !lost_before.is_empty() && lost_before.len() != self.samples.len() {
+            return Err("samples and lost-frame counts differ in length".into());
+        }
+        self.lost_before = lost_before;
+        Ok(self)
     }
 
     /// Replaces the scored samples (ascending indices) and picks the offset samples among them.
@@ -112,7 +125,13 @@ impl Dataset {
         let mut tracker = ImuTracker::new(config, self.profile);
         self.samples
             .iter()
-            .map(|s| {
+            .enumerate()
+            .map(|(i, s)| {
+                if let Some(&lost) = self.lost_before.get(i)
+                    && lost > 0
+                {
+                    tracker.note_lost_frames(lost);
+                }
                 let e = tait_bryan_zyx(&tracker.push(s));
                 [e.roll_deg, e.pitch_deg, e.yaw_deg]
             })
