@@ -949,6 +949,47 @@ fn tracker_starts_again_from_the_first_reading_after_a_dropout() {
 }
 
 #[test]
+fn tracker_keeps_its_estimate_when_a_stalled_receiver_hands_held_frames_over() {
+    // A receiver stalls for 1.2 s and then hands over all it held: the first frame after the gap
+    // fits the estimate carried over by one step, so nothing restarts (a restart throws away the
+    // gyro bias and field references the filter learnt) and each held frame gets one period.
+    let profile = DeviceProfile::GLOVE;
+    for cfg in configs() {
+        let pose = tb(10.0, -5.0, 20.0);
+        let (a, m) = still_readings(&pose);
+        let mut tracker = ImuTracker::new(cfg, profile);
+        let mut t = 0.0;
+        for k in 0..140 {
+            // Sampled every 45 ms; frames 100..126 arrive together at the end of the stall.
+            let received = if (100..127).contains(&k) {
+                100.0 * 0.045 + 1.2
+            } else {
+                t
+            };
+            tracker.push(&sample(
+                received,
+                a,
+                Vector3::zeros(),
+                profile.mag_axes.to_wire_axes(m),
+            ));
+            t += 0.045;
+        }
+        assert_eq!(tracker.reinitialisations(), 0, "{}", cfg.name());
+        assert!(
+            angle_deg(&tracker.orientation(), &pose) < 1.0,
+            "{}",
+            cfg.name()
+        );
+        assert!(
+            (tracker.last_step_s() - 0.045).abs() < 1e-3,
+            "{}: step {}",
+            cfg.name(),
+            tracker.last_step_s()
+        );
+    }
+}
+
+#[test]
 fn absurd_but_finite_readings_never_leave_a_nan_orientation() {
     // The decoder accepts exponents, so "1e300" arrives as a finite reading. One such frame
     // must not turn the filter state into NaN for the rest of the evaluation.

@@ -654,6 +654,68 @@ mod tests {
         );
     }
 
+    /// Receive times of `sim`'s notifications as a busy page takes them: it looks every 4–8 ms,
+    /// and now and then (a chance of `stall_chance` per look) stalls for an exponentially
+    /// distributed while (mean 150 ms, at most `max_stall_s`), then takes what arrived meanwhile.
+    fn stalled_receive_times(
+        sim: &bioglove_sim::Simulation,
+        seed: u64,
+        stall_chance: f64,
+        max_stall_s: f64,
+    ) -> Vec<f64> {
+        let mut rng = bioglove_sim::rng::SimRng::new(seed);
+        let mut look = 0.0;
+        sim.notifications
+            .iter()
+            .map(|n| {
+                while look < n.receive_t_s {
+                    look += 0.004 + 0.004 * rng.uniform();
+                    if rng.chance(stall_chance) {
+                        look += (-0.15 * (1.0 - rng.uniform()).ln()).min(max_stall_s);
+                    }
+                }
+                // Date.now() in the page: milliseconds.
+                (look * 1000.0_f64).round() / 1000.0
+            })
+            .collect()
+    }
+
+    #[test]
+    fn randomly_stalled_deliveries_give_the_same_maxima() {
+        // A stall about every second, up to 0.45 s (the longest a step is integrated is 0.5 s).
+        // Timing from the intervals (as before the sample clock, or even within half a period)
+        // read up to 44° off here; one period per frame keeps every maximum within 2° of the
+        // same recording delivered on time.
+        let mut worst: f64 = 0.0;
+        for name in ["flexion_thumb_up", "flexion_palm_down", "ulnar_palm_down"] {
+            let sim = simulate(&Scenario::by_name(name).unwrap(), &SimConfig::ideal(3)).unwrap();
+            let maxima = |times: &[f64]| {
+                let mut rec = Recorder::new(start(), 1_765_000_000_000).unwrap();
+                for (n, &t) in sim.notifications.iter().zip(times) {
+                    rec.push(&n.bytes, t);
+                }
+                let m = rec.view().maxima;
+                [m.flexion_deg, m.extension_deg, m.ulnar_deg, m.radial_deg]
+            };
+            let on_time: Vec<f64> = sim.notifications.iter().map(|n| n.receive_t_s).collect();
+            let reference = maxima(&on_time);
+            for seed in 0..8 {
+                let stalled = maxima(&stalled_receive_times(&sim, seed, 0.005, 0.45));
+                for (a, b) in stalled.iter().zip(&reference) {
+                    assert!(
+                        (a - b).abs() < 2.0,
+                        "{name}, seed {seed}: {stalled:?} vs on time {reference:?}"
+                    );
+                    worst = worst.max((a - b).abs());
+                }
+            }
+        }
+        assert!(
+            worst > 0.0,
+            "the stalls changed nothing: they are not exercised"
+        );
+    }
+
     #[test]
     fn a_resumed_recording_has_the_same_maxima_and_records() {
         let (rec, _) = recorded("flexion_palm_down");

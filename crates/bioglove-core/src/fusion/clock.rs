@@ -13,20 +13,22 @@
 //! is the least-squares slope of receive time against frame number over the last
 //! [`SampleClock::WINDOW`] frames, taken when those times lie close to their line; through bursts
 //! and stalls the last such period is kept (the glove's loop does not change), so a receiver
-//! that stalled and then hands over what it held gives each held frame its period. In a clean
-//! window the measured interval is used instead, within half a period of the expected step, with
-//! what that leaves out made up later, so the steps still add up to the time that passed. A
-//! stream that is bursty all along is followed slowly. Before any slope the mean interval of the
-//! stream so far is used.
+//! that stalled and then hands over what it held gives each held frame its period. A stream that
+//! is bursty all along is followed slowly. Before any slope the mean interval of the stream so
+//! far is used. The step is always the period, never a measured interval: a single stall of a
+//! tenth of a second leaves a window clean, and its intervals (three periods, then zero) taken
+//! even within half a period of the expected step made a flexion read up to 7° off, where one
+//! period per frame keeps it under 1° (randomly stalled deliveries of the flexion, extension and
+//! ulnar scenarios, glove-wasm's `randomly_stalled_deliveries_give_the_same_maxima`).
 //!
 //! Lost frames are not guessed from the times (a stall looks the same): the caller says how many
 //! frames of this IMU were lost before a sample (the glove alternates hand and arm frames, so two
 //! of one IMU in a row show a lost frame of the other), and the step spans them, as the gyro
 //! should (in fast motion one lost step is over 10° that would otherwise never come back). A gap
-//! longer than
-//! [`super::MAX_DT_S`] (a dropout, or a stall so long that the filter had better start again from
-//! the reading) or a clock going back starts a new stream; the period measured so far is kept,
-//! since the glove's loop did not change.
+//! longer than [`super::MAX_DT_S`] (a dropout, or a long stall) or a clock going back starts a
+//! new stream; the period measured so far is kept, since the glove's loop did not change. The
+//! tracker then decides from the reading whether the frames were lost (see
+//! [`super::ImuTracker`]).
 
 use std::collections::VecDeque;
 
@@ -55,11 +57,8 @@ pub struct SampleClock {
     period_s: f64,
     /// How `period_s` was measured (by an earlier stream, or this one).
     measured: Measured,
-    /// Whether the current window's receive times lie close to their line (and its slope is
-    /// the period).
-    window_clean: bool,
-    /// Receive time elapsed in this stream and not yet integrated, seconds.
-    owed_s: f64,
+    /// The device's nominal loop period (the profile's fallback step), seconds.
+    nominal_s: f64,
 }
 
 /// How a [`SampleClock`]'s period was measured.
@@ -81,7 +80,7 @@ impl SampleClock {
     /// earlier stream is kept: a burst right after a reconnect gives no interval worth taking).
     pub const MIN_FRAMES: usize = 16;
 
-    /// The largest RMS distance of a window's receive times from their line, in periods, for its
+    /// The largest median distance of a window's receive times from their line, in periods, for its
     /// slope to be taken as the period. Bluetooth's connection events (7.5–30 ms) stay within
     /// it at 22 Hz; a receiver handing over frames in bursts of two or more periods does not.
     pub const MAX_SCATTER: f64 = 0.25;
@@ -93,8 +92,7 @@ impl SampleClock {
             stream_start_t_s: f64::NAN,
             period_s: fallback_dt_s,
             measured: Measured::Not,
-            window_clean: false,
-            owed_s: 0.0,
+            nominal_s: fallback_dt_s,
         }
     }
 
@@ -130,18 +128,7 @@ impl SampleClock {
         self.recent
             .push_back((last_index + 1 + u64::from(lost), t_s));
         let (period, from_times) = self.period(t_s);
-        let expected = period * (1.0 + f64::from(lost));
-        // In a clean window the interval is taken as measured, for it carries the loop's own
-        // jitter (on the simulator's glove that is worth a few rows of `bench sim`), but within
-        // half a period of the expected step; what that leaves out, or what a bursty window's
-        // steps of one period left out, is owed and made up in later clean steps, so the steps
-        // add up to the time that passed.
-        let dt_s = if self.window_clean {
-            (measured + self.owed_s).clamp(expected - 0.5 * period, expected + 0.5 * period)
-        } else {
-            expected
-        };
-        self.owed_s += measured - dt_s;
+        let dt_s = period * (1.0 + f64::from(lost));
         Step {
             dt_s: dt_s.min(super::MAX_DT_S),
             fallback: !from_times,
@@ -151,7 +138,6 @@ impl SampleClock {
 
     /// The period for the frame just added, and whether the receive times gave it.
     fn period(&mut self, t_s: f64) -> (f64, bool) {
-        self.window_clean = false;
         if self.recent.len() >= Self::MIN_FRAMES
             && let Some((slope, clean)) = self.slope()
         {
@@ -159,13 +145,11 @@ impl SampleClock {
             // comes from a window that is mostly one burst (what a stalled receiver held back
             // arrives in a row, even evenly spaced).
             let plausible = (0.5..=2.0).contains(&(slope / self.period_s));
-            self.window_clean = clean && (plausible || self.measured == Measured::Not);
             match (self.measured, clean) {
-                (Measured::Not, true) => {
-                    self.period_s = slope;
-                    self.measured = Measured::Clean;
-                }
-                (_, true) if plausible => {
+                _ if !self.is_a_loop_period(slope) => {}
+                (Measured::Clean, true) if plausible => self.period_s = slope,
+                // A clean window beats any estimate from bursts.
+                (Measured::Not | Measured::Rough, true) => {
                     self.period_s = slope;
                     self.measured = Measured::Clean;
                 }
@@ -187,52 +171,73 @@ impl SampleClock {
         // the long one after them cancel out.
         let (index, _) = self.recent[self.recent.len() - 1];
         let mean = (t_s - self.stream_start_t_s) / index as f64;
-        if mean > 0.0 {
+        if self.is_a_loop_period(mean) {
             (mean, true)
         } else {
             (self.period_s, false)
         }
     }
 
+    /// Whether `period_s` could be the loop period of the device: within a factor of 4 of the
+    /// profile's. A stream that begins with a burst (a page busy at the start, or a stall longer
+    /// than a step just before) has a mean interval and a first slope near zero, which taken as
+    /// the period would make every later step too short to follow the motion.
+    fn is_a_loop_period(&self, period_s: f64) -> bool {
+        (0.25 * self.nominal_s..=4.0 * self.nominal_s).contains(&period_s)
+    }
+
     fn restart(&mut self, t_s: f64) {
         self.recent.clear();
         self.recent.push_back((0, t_s));
         self.stream_start_t_s = t_s;
-        self.owed_s = 0.0;
     }
 
-    /// Least-squares slope of receive time against frame number, if positive and at most
-    /// [`super::MAX_DT_S`], and whether the window is clean: its times lie within
-    /// [`SampleClock::MAX_SCATTER`] of a period of the line (bursts scatter them by more, and a
-    /// burst that fills a window gives a slope near zero).
+    /// Slope of receive time against frame number (Theil–Sen: the median of the slopes between
+    /// every two frames of the window at least half a window apart, so that a burst's rounding
+    /// of the times moves each by little), if positive and at most [`super::MAX_DT_S`], and whether
+    /// the window is clean: the median distance of its times from the line through their median
+    /// point is within [`SampleClock::MAX_SCATTER`] of a period. A median, not a least-squares
+    /// fit: a stall delays a run of frames, and a least-squares slope through a window holding
+    /// one is off by a fifth at the start of a recording (every step then too long until it is
+    /// followed back), where the median slope is not moved by it.
     fn slope(&self) -> Option<(f64, bool)> {
-        let n = self.recent.len() as f64;
-        // Relative to the window's first frame, the sums stay small.
-        let (i0, t0) = self.recent[0];
-        let rel = |&(i, t): &(u64, f64)| ((i - i0) as f64, t - t0);
-        let (sum_i, sum_t) = self
-            .recent
-            .iter()
-            .map(rel)
-            .fold((0.0, 0.0), |(a, b), (i, t)| (a + i, b + t));
-        let (mean_i, mean_t) = (sum_i / n, sum_t / n);
-        let (mut sxy, mut sxx) = (0.0, 0.0);
-        for (i, t) in self.recent.iter().map(rel) {
-            sxy += (i - mean_i) * (t - mean_t);
-            sxx += (i - mean_i) * (i - mean_i);
+        let points: Vec<(f64, f64)> = {
+            let (i0, t0) = self.recent[0];
+            self.recent
+                .iter()
+                .map(|&(i, t)| ((i - i0) as f64, t - t0))
+                .collect()
+        };
+        let half = points.len() / 2;
+        let mut slopes = Vec::with_capacity(half * (half + 1) / 2);
+        for (a, &(ia, ta)) in points.iter().enumerate() {
+            for &(ib, tb) in points.iter().skip(a + half) {
+                slopes.push((tb - ta) / (ib - ia));
+            }
         }
-        let slope = sxy / sxx;
+        let slope = median(&mut slopes)?;
         if !(slope.is_finite() && slope > 0.0 && slope <= super::MAX_DT_S) {
             return None;
         }
-        let squares: f64 = self
-            .recent
+        let mut offsets: Vec<f64> = points.iter().map(|&(i, t)| t - slope * i).collect();
+        let offset = median(&mut offsets)?;
+        let mut distances: Vec<f64> = points
             .iter()
-            .map(rel)
-            .map(|(i, t)| (t - mean_t - slope * (i - mean_i)).powi(2))
-            .sum();
-        Some((slope, (squares / n).sqrt() <= Self::MAX_SCATTER * slope))
+            .map(|&(i, t)| (t - offset - slope * i).abs())
+            .collect();
+        let scatter = median(&mut distances)?;
+        Some((slope, scatter <= Self::MAX_SCATTER * slope))
     }
+}
+
+/// The median of `values` (reordered), `None` when empty or not all comparable.
+fn median(values: &mut [f64]) -> Option<f64> {
+    if values.is_empty() || values.iter().any(|v| v.is_nan()) {
+        return None;
+    }
+    let mid = values.len() / 2;
+    let (_, m, _) = values.select_nth_unstable_by(mid, f64::total_cmp);
+    Some(*m)
 }
 
 #[cfg(test)]
@@ -257,9 +262,9 @@ mod tests {
                 .collect();
             let steps: Vec<Step> = times.iter().map(|&t| clock.step(t, 0)).collect();
             assert!(steps[1..].iter().all(|s| !s.fallback && !s.long_gap));
-            // Intervals of a clean window are taken as measured, bursts' are not; either way
-            // the steps add up to the time that passed, within a burst and the 0.5 % that a
-            // period measured across the change to bursts can be off by.
+            // Every step is the period: the steps add up to the time that passed, within a
+            // burst and the 0.5 % that a period measured across the change to bursts can be
+            // off by.
             for (a, b) in [(1, 125), (125, times.len())] {
                 let integrated: f64 = steps[a..b].iter().map(|s| s.dt_s).sum();
                 let elapsed = times[b - 1] - times[a - 1];
@@ -316,13 +321,13 @@ mod tests {
     fn steady_times_give_their_interval() {
         let mut clock = SampleClock::new(0.045);
         for k in 0..200 {
-            let s = clock.step(3.0 + k as f64 * 0.01, 0);
+            let s = clock.step(3.0 + k as f64 * 0.02, 0);
             if k > 0 {
-                assert!((s.dt_s - 0.01).abs() < 1e-9, "{}", s.dt_s);
+                assert!((s.dt_s - 0.02).abs() < 1e-9, "{}", s.dt_s);
                 assert!(!s.fallback);
             }
         }
-        assert!((clock.period_s() - 0.01).abs() < 1e-9);
+        assert!((clock.period_s() - 0.02).abs() < 1e-9);
     }
 
     #[test]

@@ -409,7 +409,11 @@ impl MagGate {
 ///   period was measured, and when the gap exceeds [`MAX_DT_S`]. Each such case is counted in
 ///   [`ImuTracker::dt_fallbacks`]. After a gap longer than [`MAX_DT_S`] the filter
 ///   re-initialises from the reading (counted in [`ImuTracker::reinitialisations`]) when its
-///   magnetometer passes the gate.
+///   magnetometer passes the gate and the reading disagrees with the estimate carried over the
+///   gap by one step (tilt by more than [`ImuTracker::GAP_TILT_DEG`] or heading by more than
+///   [`ImuTracker::GAP_HEADING_DEG`]): the frames were lost while the sensor moved. When they
+///   agree, a stalled receiver held the frames back and now hands them over, one period apart,
+///   and the estimate is kept with what the filter had learnt (bias, field references).
 pub struct ImuTracker {
     config: FilterConfig,
     filter: Box<dyn OrientationFilter>,
@@ -421,6 +425,7 @@ pub struct ImuTracker {
     field_heading_6d_rad: Option<f64>,
     clock: SampleClock,
     lost_frames: u32,
+    last_step_s: f64,
     dt_fallbacks: u64,
     reinitialisations: u64,
     samples: u64,
@@ -453,6 +458,7 @@ impl ImuTracker {
             field_heading_6d_rad: None,
             clock: SampleClock::new(profile.fallback_dt_s),
             lost_frames: 0,
+            last_step_s: profile.fallback_dt_s,
             dt_fallbacks: 0,
             reinitialisations: 0,
             samples: 0,
@@ -462,6 +468,14 @@ impl ImuTracker {
     /// Largest deviation of the accelerometer's norm from 1 g for it to give the gravity
     /// direction of the dip test, g.
     pub const ACCEL_NEAR_1G: f64 = 0.1;
+
+    /// After a long gap, a reading whose gravity direction is further than this from the
+    /// estimate's restarts the filter, degrees (well above the filters' tilt error in motion).
+    pub const GAP_TILT_DEG: f64 = 10.0;
+
+    /// After a long gap, a reading whose field heading is further than this from the estimate's
+    /// restarts the filter, degrees (above the heading a filter's lag explains).
+    pub const GAP_HEADING_DEG: f64 = 20.0;
 
     /// The heading innovation is tested only while the sensor turns by at most this much per
     /// sample (this one, and the ones before with a memory fading by 15% a sample), degrees: 2° is
@@ -506,7 +520,11 @@ impl ImuTracker {
             .check_in_context(&mag, &context)
             .ok()
             .map(|()| mag);
-        if long_gap && mag.is_some() && self.filter.is_initialised() {
+        if long_gap
+            && mag.is_some()
+            && self.filter.is_initialised()
+            && self.moved_across_the_gap(s, &raw_mag, dt)
+        {
             self.filter.reset();
             self.reinitialisations += 1;
         }
@@ -517,6 +535,31 @@ impl ImuTracker {
         }
         self.field_heading_6d_rad = self.field_heading_6d(&q, &raw_mag);
         q
+    }
+
+    /// Whether the reading after a long gap disagrees with the estimate carried over it by this
+    /// sample's step: in gravity direction (when the accelerometer reads about 1 g) or in field
+    /// heading (once the heading has come from the magnetometer); with neither to compare, it is
+    /// taken to disagree, as a dropout is the likelier cause.
+    fn moved_across_the_gap(&self, s: &ImuSample, mag: &Vector3<f64>, dt: f64) -> bool {
+        let w = dps_to_rad_s(s.gyro_dps) * dt;
+        if !w.iter().all(|x| x.is_finite()) {
+            return true;
+        }
+        let q = self.filter.orientation() * UnitQuaternion::from_scaled_axis(w);
+        let a = s.accel_g.norm();
+        let tilt_deg = (a.is_finite() && (a - 1.0).abs() <= Self::ACCEL_NEAR_1G)
+            .then(|| (q.inverse() * Vector3::z()).angle(&s.accel_g).to_degrees());
+        let h = q * mag;
+        let heading_deg = (self.heading_from_mag && h.x.hypot(h.y) > 0.05 * h.norm())
+            .then(|| h.y.atan2(h.x).to_degrees().abs());
+        match (tilt_deg, heading_deg) {
+            (None, None) => true,
+            (tilt, heading) => {
+                tilt.is_some_and(|t| t > Self::GAP_TILT_DEG)
+                    || heading.is_some_and(|h| h > Self::GAP_HEADING_DEG)
+            }
+        }
     }
 
     /// What the gate needs besides the reading: gravity direction, heading innovation, peer.
@@ -583,7 +626,14 @@ impl ImuTracker {
         if step.fallback && self.samples > 0 {
             self.dt_fallbacks += 1;
         }
+        self.last_step_s = step.dt_s;
         (step.dt_s, step.long_gap)
+    }
+
+    /// The step the last sample was integrated over, seconds (the profile's fallback before
+    /// any): the time since the sample before by the sample clock.
+    pub fn last_step_s(&self) -> f64 {
+        self.last_step_s
     }
 
     /// Says that a frame of this IMU was lost (the stream's structure shows it, e.g. two frames

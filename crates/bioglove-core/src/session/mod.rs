@@ -204,7 +204,6 @@ pub struct EvaluationSession {
     stats: SessionStats,
     quality: QualityCounts,
     heading_guard: RelativeHeadingGuard,
-    last_pair_t_s: Option<f64>,
     /// Per IMU, the receive time at which the current run of rejected fields began.
     rejection_run_start_t_s: [Option<f64>; 2],
     /// The guided mounting calibration while it runs.
@@ -320,7 +319,6 @@ impl EvaluationSession {
             stats: SessionStats::default(),
             quality: QualityCounts::default(),
             heading_guard: RelativeHeadingGuard::new(),
-            last_pair_t_s: None,
             rejection_run_start_t_s: [None; 2],
             guided_mounting: None,
             mounting_procedure: None,
@@ -446,10 +444,11 @@ impl EvaluationSession {
     fn process_pair(&mut self, hand: &ImuState, arm: &ImuState) {
         self.feed_guided_mounting(hand, arm);
         let segments = self.segments(&hand.orientation, &arm.orientation);
-        let dt = self
-            .last_pair_t_s
-            .map_or(self.setup.profile.fallback_dt_s, |t| arm.sample.t_s - t);
-        self.last_pair_t_s = Some(arm.sample.t_s);
+        // The time since the last pair, from the trackers' sample clocks (the step that spans any
+        // frame lost in between), not from receive times, which a busy page bunches up.
+        let dt = self.trackers[0]
+            .last_step_s()
+            .max(self.trackers[1].last_step_s());
         // The relative heading kept by the wrist's constraint where the field is not trusted
         // (filters with a separate heading offset only).
         let [hand_tracker, arm_tracker] = &self.trackers;
