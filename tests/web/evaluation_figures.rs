@@ -6,7 +6,8 @@
 //!
 //! prints the WebAssembly module's size (raw and gzip -9), the time from a Bluetooth
 //! notification to the screen update (the DOM written in the next animation frame: p50, p95,
-//! p99, max), and the CPU use at the glove's 44 frames/s: the page's own main-thread time
+//! p99, max; split into the wait for that frame and the page's work in it, and how many updates
+//! missed the first frame after their notification), and the CPU use at the glove's 44 frames/s: the page's own main-thread time
 //! (decoding and drawing) and all of Chromium's processes (from /proc), per second of recording.
 
 use crate::chrome::{Browser, shot, sign_in_at};
@@ -109,14 +110,34 @@ async fn evaluation_figures() {
     .unwrap();
     click_button(&c, "Connect glove").await;
     assert!(wait_for(&c, "return window.fakeGlove.delivered > 50", 10).await);
-    js(&c, "window.bioglove.probe.latencies.length = 0; window.bioglove.probe.busy_ms = 0; window.bioglove.probe.frames = 0; return true").await;
+    // The display's frame interval, as Chromium paces animation frames here.
+    let frame_ms = c
+        .execute_async(
+            "const done = arguments[arguments.length - 1]; const ts = []; \
+             const step = (t) => { ts.push(t); if (ts.length < 61) { requestAnimationFrame(step); } else { \
+               const d = ts.slice(1).map((t, i) => t - ts[i]).sort((a, b) => a - b); done(d[30]); } }; \
+             requestAnimationFrame(step);",
+            vec![],
+        )
+        .await
+        .unwrap()
+        .as_f64()
+        .unwrap();
+    js(&c, "const p = window.bioglove.probe; p.latencies.length = 0; p.waits.length = 0; p.works.length = 0; p.busy_ms = 0; p.frames = 0; return true").await;
     let (cpu0, t0) = (cpu_seconds_of(&marker), Instant::now());
     assert!(wait_for(&c, "return window.fakeGlove.done", 60).await);
     let (cpu1, wall) = (cpu_seconds_of(&marker), t0.elapsed().as_secs_f64());
     let probe = js(&c, "return window.bioglove.probe").await;
     shot(&c, "figures-live").await;
-    let mut lat: Vec<f64> = serde_json::from_value(probe["latencies"].clone()).unwrap();
-    lat.sort_by(f64::total_cmp);
+    let sorted = |key: &str| {
+        let mut v: Vec<f64> = serde_json::from_value(probe[key].clone()).unwrap();
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    let (lat, waits, works) = (sorted("latencies"), sorted("waits"), sorted("works"));
+    // Shown in the first frame after its notification unless the wait for the frame was longer
+    // than one frame (the page, or the machine, made the display skip one).
+    let late = waits.iter().filter(|&&w| w > frame_ms + 1.0).count();
     let frames = probe["frames"].as_f64().unwrap();
     let busy = probe["busy_ms"].as_f64().unwrap();
     println!(
@@ -126,6 +147,19 @@ async fn evaluation_figures() {
         percentile(&lat, 0.99),
         lat.last().copied().unwrap_or(f64::NAN),
         lat.len()
+    );
+    println!(
+        "  of which the wait for the display's next frame ({frame_ms:.1} ms): p50 {:.2} ms, p95 {:.2} ms; \
+         the page's work in that frame: p50 {:.2} ms, p95 {:.2} ms, p99 {:.2} ms, max {:.2} ms; \
+         {late} of {} updates ({:.1} %) missed the first frame after their notification",
+        percentile(&waits, 0.5),
+        percentile(&waits, 0.95),
+        percentile(&works, 0.5),
+        percentile(&works, 0.95),
+        percentile(&works, 0.99),
+        works.last().copied().unwrap_or(f64::NAN),
+        waits.len(),
+        late as f64 / waits.len().max(1) as f64 * 100.0
     );
     println!(
         "at {:.1} frames/s: page main thread {:.1} % of one core (decode + draw); all Chromium processes {:.1} % of one core",

@@ -16,7 +16,7 @@ use fantoccini::Locator;
 
 /// Moves the sign-in time of session `id` `hours` into the past (what 13 hours of measuring
 /// would do, without waiting for them).
-async fn signed_in_hours_ago(db: &Db, id: &str, hours: i64) {
+pub async fn signed_in_hours_ago(db: &Db, id: &str, hours: i64) {
     let (data,): (String,) = sqlx::query_as("SELECT data FROM sessions WHERE id = $1")
         .bind(id)
         .fetch_one(db.pool())

@@ -17,6 +17,7 @@ mod evaluation_bridge;
 mod evaluation_dbs;
 mod evaluation_figures;
 mod evaluation_mounting;
+mod evaluation_outbox_owner;
 mod evaluation_page;
 mod evaluation_resume_calibration;
 mod evaluation_serial;

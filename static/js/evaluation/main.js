@@ -4,7 +4,7 @@
 import init, * as wasm from '/pkg/glove_wasm.js';
 import * as outbox from '/static/js/outbox.js';
 import { BluetoothSource, SerialSource, BridgeSource, VirtualSource } from './sources.js';
-import { uploadEvaluation, refreshSession, Refused, SignedOut } from './upload.js';
+import { uploadEvaluation, refreshSession, Refused, SignedOut, OtherUser } from './upload.js';
 import { renderMeasures, Chart, HandView } from './views.js';
 
 const root = document.getElementById('evaluation');
@@ -31,10 +31,12 @@ let hand = null;
 let frame = 0;
 let pendingSince = 0;
 let lastChartDraw = 0;
-// Figures for benchmark runs and tests: notification → screen latencies, ms (last 2000), and the
-// frames decoded since this page began (or resumed) the current recording.
-// `busy_ms` is the main-thread time spent decoding and drawing (the page's own CPU use).
-const probe = { latencies: [], frames: 0, busy_ms: 0 };
+// Figures for benchmark runs and tests: notification → screen latencies, ms (last 2000), split
+// into the wait for the display's next frame (`waits`: from the notification to the animation
+// frame's start) and the page's work in that frame (`works`: from its start to the DOM written);
+// the frames decoded since this page began (or resumed) the current recording; `busy_ms`, the
+// main-thread time spent decoding and drawing (the page's own CPU use).
+const probe = { latencies: [], waits: [], works: [], frames: 0, busy_ms: 0 };
 window.bioglove = { probe, view: () => (current ? JSON.parse(current.ev.view()) : null), kept: () => (current ? current.entry.bytes : 0) };
 
 function pageStatus(text, kind) {
@@ -184,7 +186,7 @@ const events = {
   onState(text, kind) { connStatus(text, kind); },
 };
 
-function draw() {
+function draw(frameStart = performance.now()) {
   frame = 0;
   if (!current) { return; }
   const t0 = performance.now();
@@ -200,7 +202,9 @@ function draw() {
   probe.busy_ms += t1 - t0;
   if (pendingSince) {
     probe.latencies.push(t1 - pendingSince);
-    if (probe.latencies.length > 2000) { probe.latencies.shift(); }
+    probe.waits.push(Math.max(0, frameStart - pendingSince));
+    probe.works.push(t1 - frameStart);
+    for (const a of [probe.latencies, probe.waits, probe.works]) { if (a.length > 2000) { a.shift(); } }
     pendingSince = 0;
   }
 }
@@ -516,6 +520,12 @@ function askToSignIn(on, other) {
   $('sign-in-other').textContent = other || '';
 }
 
+/** What the sign-in notice adds when another user has signed in in this browser since. */
+function otherUserText() {
+  return 'This browser is now signed in as someone else. These evaluations belong to ' +
+    ($('sign-in-again').dataset.name || 'the user who recorded them') + ': sign out and sign in as them to send them.';
+}
+
 /** Sends every finished evaluation of this user; `byHand` also retries refused ones. */
 async function sendAll(byHand) {
   if (sending) { sendAgain = sendAgain === true || byHand === true; return; }
@@ -524,10 +534,7 @@ async function sendAll(byHand) {
     if (signInNeeded) {
       // Signed in again since (another tab)? Then this page takes the new session's token.
       const now = await refreshSession(USER);
-      if (now === 'other-user') {
-        askToSignIn(true, 'This browser is now signed in as someone else. These evaluations belong to ' +
-          ($('sign-in-again').dataset.name || 'the user who recorded them') + ': sign out and sign in as them to send them.');
-      }
+      if (now === 'other-user') { askToSignIn(true, otherUserText()); }
       if (now !== 'signed-in') { return; }
       askToSignIn(false);
     }
@@ -539,7 +546,7 @@ async function sendAll(byHand) {
         pageStatus('Evaluation of ' + e.upload.patient_id + ' uploaded.', '');
       } catch (err) {
         await outbox.putEntry({ ...e, attempts: (e.attempts || 0) + 1, last_error: err.message, refused: err instanceof Refused });
-        if (err instanceof SignedOut) { askToSignIn(true); $('sign-in-link').focus(); }
+        if (err instanceof SignedOut) { askToSignIn(true, err instanceof OtherUser ? otherUserText() : undefined); $('sign-in-link').focus(); }
         if (!(err instanceof Refused)) { break; } // no network or no sign-in: the others would fail as well
       }
     }

@@ -14,6 +14,9 @@ export class Transient extends Error {}
  *  sign in again before anything can be sent. */
 export class SignedOut extends Transient {}
 
+/** The browser is signed in, but as someone else than the user the evaluation belongs to. */
+export class OtherUser extends SignedOut {}
+
 /** The server no longer takes the page's CSRF token (the session changed under the page). */
 class StaleToken extends Transient {}
 
@@ -90,6 +93,7 @@ export async function uploadEvaluation(user, upload, log) {
     if (!(err instanceof StaleToken)) { throw err; }
     const now = await refreshSession(user);
     if (now === 'signed-out') { throw new SignedOut('Your sign-in has ended: sign in again and it will be sent.'); }
+    if (now === 'other-user') { throw new OtherUser('This browser is now signed in as someone else: sign in again as the clinician who recorded it and it will be sent.'); }
     if (now !== 'signed-in') { throw err; }
     await uploadOnce(upload, log);
   }
