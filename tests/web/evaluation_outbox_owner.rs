@@ -42,13 +42,15 @@ async fn sign_out(c: &Client, unsent: usize) {
         .await
         .unwrap();
     // The question needs the outbox read first: on a loaded machine that can take a while.
+    // While it is expected, only the prompt is asked for: any other command would make
+    // chromedriver dismiss a prompt that opened just before it (which cancels the sign-out).
     let mut alert = None;
     for _ in 0..150 {
         if let Ok(text) = c.get_alert_text().await {
             alert = Some(text);
             break;
         }
-        if c.find(Locator::Id("username")).await.is_ok() {
+        if unsent == 0 && c.find(Locator::Id("username")).await.is_ok() {
             break;
         }
         tokio::time::sleep(Duration::from_millis(100)).await;

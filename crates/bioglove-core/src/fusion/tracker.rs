@@ -470,12 +470,14 @@ impl ImuTracker {
     pub const ACCEL_NEAR_1G: f64 = 0.1;
 
     /// After a long gap, a reading whose gravity direction is further than this from the
-    /// estimate's restarts the filter, degrees (well above the filters' tilt error in motion).
-    pub const GAP_TILT_DEG: f64 = 10.0;
+    /// estimate's restarts the filter, degrees. Small: a dropout during slow motion moves the
+    /// segment by little (a 13° turn across the browser tests' 1.5 s dropout went unseen at
+    /// 20°), and a restart costs less than a stale estimate.
+    pub const GAP_TILT_DEG: f64 = 5.0;
 
     /// After a long gap, a reading whose field heading is further than this from the estimate's
-    /// restarts the filter, degrees (above the heading a filter's lag explains).
-    pub const GAP_HEADING_DEG: f64 = 20.0;
+    /// restarts the filter, degrees (as [`ImuTracker::GAP_TILT_DEG`]).
+    pub const GAP_HEADING_DEG: f64 = 5.0;
 
     /// The heading innovation is tested only while the sensor turns by at most this much per
     /// sample (this one, and the ones before with a memory fading by 15% a sample), degrees: 2° is
