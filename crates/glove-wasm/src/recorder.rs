@@ -684,8 +684,8 @@ mod tests {
     fn randomly_stalled_deliveries_give_the_same_maxima() {
         // A stall about every second, up to 0.45 s (the longest a step is integrated is 0.5 s).
         // Timing from the intervals (as before the sample clock, or even within half a period)
-        // read up to 44° off here; one period per frame keeps every maximum within 2° of the
-        // same recording delivered on time.
+        // read up to 44° off the truth in such stalls; one period per frame keeps every maximum
+        // within 2° of the same recording delivered on time.
         let mut worst: f64 = 0.0;
         for name in ["flexion_thumb_up", "flexion_palm_down", "ulnar_palm_down"] {
             let sim = simulate(&Scenario::by_name(name).unwrap(), &SimConfig::ideal(3)).unwrap();

@@ -10,7 +10,7 @@
 //! fallback step on top).
 //!
 //! So within an unbroken stream each frame is one loop period after the previous one. The period
-//! is the least-squares slope of receive time against frame number over the last
+//! is the median slope of receive time against frame number over the last
 //! [`SampleClock::WINDOW`] frames, taken when those times lie close to their line; through bursts
 //! and stalls the last such period is kept (the glove's loop does not change), so a receiver
 //! that stalled and then hands over what it held gives each held frame its period. A stream that
@@ -80,8 +80,8 @@ impl SampleClock {
     /// earlier stream is kept: a burst right after a reconnect gives no interval worth taking).
     pub const MIN_FRAMES: usize = 16;
 
-    /// The largest median distance of a window's receive times from their line, in periods, for its
-    /// slope to be taken as the period. Bluetooth's connection events (7.5–30 ms) stay within
+    /// The largest median distance of a window's receive times from their line, in periods,
+    /// for its slope to be taken as the period. Bluetooth's connection events (7.5–30 ms) stay within
     /// it at 22 Hz; a receiver handing over frames in bursts of two or more periods does not.
     pub const MAX_SCATTER: f64 = 0.25;
 
