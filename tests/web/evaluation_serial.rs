@@ -192,6 +192,31 @@ async fn the_page_records_over_web_serial_through_a_pulled_cable() {
     assert!(expected[0].1 > 45.0 && expected[1].1 > 35.0, "{expected:?}");
     let frames = js(&c, "return window.bioglove.probe.frames").await;
 
+    // The chart and the 3D view follow the angles: the chart was drawn and ends on the live
+    // flexion, and the 3D view showed the hand turned from the forearm as far as the wrist went.
+    let drawn = js(&c, "return window.bioglove.drawn()").await;
+    let live = js(
+        &c,
+        "return window.bioglove.view().live.angles.flexion_extension_deg",
+    )
+    .await
+    .as_f64()
+    .unwrap();
+    assert!(drawn["chart_points"].as_u64().unwrap() > 100, "{drawn}");
+    assert!(
+        (drawn["chart_last_flexion_deg"].as_f64().unwrap() - live).abs() < 0.01,
+        "{drawn} vs live {live}"
+    );
+    let bend = js(&c, "return window.bioglove.probe.max_bend_deg")
+        .await
+        .as_f64()
+        .unwrap();
+    let widest = expected[0].1.max(expected[1].1);
+    assert!(
+        (bend - widest).abs() <= TOLERANCE_DEG + 1.0,
+        "the 3D view bent the hand {bend}° at most, the wrist went {widest}°"
+    );
+
     click_button(&c, "Finish").await;
     assert!(
         wait_for(

@@ -35,9 +35,20 @@ let lastChartDraw = 0;
 // into the wait for the display's next frame (`waits`: from the notification to the animation
 // frame's start) and the page's work in that frame (`works`: from its start to the DOM written);
 // the frames decoded since this page began (or resumed) the current recording; `busy_ms`, the
-// main-thread time spent decoding and drawing (the page's own CPU use).
-const probe = { latencies: [], waits: [], works: [], frames: 0, busy_ms: 0 };
-window.bioglove = { probe, view: () => (current ? JSON.parse(current.ev.view()) : null), kept: () => (current ? current.entry.bytes : 0) };
+// main-thread time spent decoding and drawing (the page's own CPU use); `max_bend_deg`, the most
+// the 3D view has shown the hand turned from the forearm in this recording.
+const probe = { latencies: [], waits: [], works: [], frames: 0, busy_ms: 0, max_bend_deg: 0 };
+window.bioglove = {
+  probe,
+  view: () => (current ? JSON.parse(current.ev.view()) : null),
+  kept: () => (current ? current.entry.bytes : 0),
+  // What the chart holds and what the 3D view shows, for the page's tests.
+  drawn: () => ({
+    chart_points: chart && chart.plot ? chart.plot.data[0].length : 0,
+    chart_last_flexion_deg: chart && chart.plot ? chart.data[1][chart.data[1].length - 1] : null,
+    hand_bend_deg: hand ? hand.bendDeg : null,
+  }),
+};
 
 function pageStatus(text, kind) {
   const el = $('page-status');
@@ -146,6 +157,7 @@ async function resume(entry) {
 function beginRecording(entry, ev, offset) {
   current = { entry, ev, source: null, offset, flushing: Promise.resolve(), timer: setInterval(flush, FLUSH_MS) };
   probe.frames = 0;
+  probe.max_bend_deg = 0;
   $('start').hidden = true;
   $('record').hidden = false;
   $('record-patient').textContent = 'Patient ' + entry.start.patient_id;
@@ -197,6 +209,7 @@ function draw(frameStart = performance.now()) {
   chart.showRate(view.live.rigidity.mode === 'live');
   if (now - lastChartDraw > 100) { chart.draw(); lastChartDraw = now; }
   hand.show(view.segments);
+  if (hand.bendDeg > probe.max_bend_deg) { probe.max_bend_deg = hand.bendDeg; }
   showMounting(view.mounting);
   const t1 = performance.now();
   probe.busy_ms += t1 - t0;

@@ -148,6 +148,8 @@ export class HandView {
     const set = (obj, [w, x, y, z]) => { obj.quaternion.copy(this.toThree).multiply(this.q.set(x, y, z, w)); };
     set(this.arm, segments[0]);
     set(this.hand, segments[1]);
+    // How far the drawn hand is turned from the drawn forearm, degrees (for the page's tests).
+    this.bendDeg = this.arm.quaternion.angleTo(this.hand.quaternion) * 180 / Math.PI;
     this.renderer.render(this.scene, this.camera);
   }
 }
