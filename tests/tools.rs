@@ -271,6 +271,42 @@ fn tune_finds_a_planted_mahony_optimum() {
 }
 
 #[test]
+fn tune_finds_a_planted_vqf_optimum() {
+    let dir = Scratch::new("tune-vqf");
+    let (stream, _) = simulate(&dir, "flexion_thumb_up", 13);
+    // The default's step model with other gains: the planted optimum is off the default.
+    let truth = planted_truth(&dir, &stream, "vqf:tau_acc=1.5:tau_mag=6:lag=0.5:coning=1");
+    let out_dir = dir.path("study");
+    let out = run(&tune_args(
+        s(&stream),
+        s(&truth),
+        s(&out_dir),
+        &[
+            "--filter",
+            "vqf",
+            "--tau-acc",
+            "0.5:3:0.5",
+            "--tau-mag",
+            "3:9:3",
+            "--offset",
+            "none",
+            "--trim-s",
+            "1",
+            "--json",
+        ],
+    ));
+    let summary = json(&out);
+    assert!(summary.get("madgwick").is_none() && summary.get("mahony").is_none());
+    let v = &summary["vqf"];
+    assert_eq!(v["points"], 18);
+    assert_eq!(v["global"]["tau_acc"].as_f64(), Some(1.5), "{v}");
+    assert_eq!(v["global"]["tau_mag"].as_f64(), Some(6.0), "{v}");
+    assert!(v["global"]["distance_deg"].as_f64().unwrap() < 1e-3, "{v}");
+    assert!(out_dir.join("vqf_map.svg").exists());
+    assert!(out_dir.join("vqf.csv").exists());
+}
+
+#[test]
 fn tune_on_the_thesis_protocol_pools_one_recording_per_angle() {
     let dir = Scratch::new("tune-steps");
     let (roll, roll_truth) = simulate(&dir, "steps_roll", 3);

@@ -2,7 +2,7 @@
 //! with ground truth.
 //!
 //! The stream is decoded once through the real wire decoder; then every grid point (Madgwick β,
-//! Mahony Kp × Ki) runs its own [`ImuTracker`](bioglove_core::fusion::ImuTracker) over the
+//! Mahony Kp × Ki, and on request VQF τ_acc × τ_mag with the default's step model) runs its own [`ImuTracker`](bioglove_core::fusion::ImuTracker) over the
 //! decoded samples of one IMU, on all cores. Each point's z-y-x Tait-Bryan angles are compared
 //! with the truth's, after removing the constant offset as the thesis did, raw and after a
 //! 3-sample moving average. The global gain is the grid point closest to the origin in
@@ -10,8 +10,9 @@
 //! Bland-Altman statistics, and draws the figures.
 //!
 //! Files written to `--out`: `summary.json`, `summary.md`, `madgwick.csv`, `mahony.csv`,
-//! `rmse_vs_beta.svg`, `mahony_map.svg`, `bland_altman_{roll,pitch,yaw}.svg`,
-//! `estimate_vs_truth.svg` (the Mahony files only when Mahony was swept).
+//! `vqf.csv`, `rmse_vs_beta.svg`, `mahony_map.svg`, `vqf_map.svg`,
+//! `bland_altman_{roll,pitch,yaw}.svg`, `estimate_vs_truth.svg` (each filter's files only when
+//! it was swept).
 
 pub mod eval;
 pub mod grid;
@@ -39,8 +40,12 @@ pub enum FilterChoice {
     Madgwick,
     /// Mahony Kp × Ki only.
     Mahony,
-    /// Both (the thesis's study).
+    /// Madgwick and Mahony (the thesis's study).
     Both,
+    /// VQF τ_acc × τ_mag only, with the default filter's step model (lag, coning).
+    Vqf,
+    /// Madgwick, Mahony and VQF.
+    All,
 }
 
 /// Which angles an input is scored on.
@@ -124,6 +129,12 @@ pub struct TuneArgs {
     /// recordings, so a minute or two on two cores; `--ki 0:1:0.05` is five times faster.
     #[arg(long, default_value = "0:1:0.01", value_parser = GainRange::parse)]
     pub ki: GainRange,
+    /// VQF accelerometer time constant grid τ_acc (s), START:STOP:STEP or one value.
+    #[arg(long, default_value = "0.5:6:0.5", value_parser = GainRange::parse)]
+    pub tau_acc: GainRange,
+    /// VQF magnetometer time constant grid τ_mag (s), START:STOP:STEP or one value.
+    #[arg(long, default_value = "2:20:2", value_parser = GainRange::parse)]
+    pub tau_mag: GainRange,
     /// Seconds dropped from each end of the recording before scoring (the thesis dropped 10 s).
     /// Reduced automatically for recordings shorter than four times this.
     #[arg(long, default_value_t = 10.0)]
@@ -303,8 +314,10 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
 
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
-    let do_madgwick = args.filter != FilterChoice::Mahony;
-    let do_mahony = args.filter != FilterChoice::Madgwick;
+    use FilterChoice::{All, Both, Madgwick, Mahony, Vqf};
+    let do_madgwick = matches!(args.filter, Madgwick | Both | All);
+    let do_mahony = matches!(args.filter, Mahony | Both | All);
+    let do_vqf = matches!(args.filter, Vqf | All);
 
     // Every grid point of one filter, in parallel, timed.
     let sweep = |name: &str, configs: Vec<FilterConfig>| -> Sweep {
@@ -342,15 +355,35 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
         )
     });
 
-    // The chosen configuration for the detailed figures: Madgwick's global β when swept.
-    let chosen = madgwick
-        .as_ref()
-        .and_then(|s| s.global().map(|i| s.configs[i]))
-        .or_else(|| {
-            mahony
-                .as_ref()
-                .and_then(|s| s.global().map(|i| s.configs[i]))
-        });
+    let (tau_accs, tau_mags) = (args.tau_acc.values(), args.tau_mag.values());
+    let vqf = do_vqf.then(|| {
+        // The step model is the default filter's: the grid is over the gains alone.
+        let (lag, coning) = match FilterConfig::glove_default() {
+            FilterConfig::Vqf { lag, coning, .. } => (lag, coning),
+            _ => (0.0, false),
+        };
+        // τ_mag-major order, as Mahony's (the heat map's layout).
+        sweep(
+            "vqf τ_acc×τ_mag",
+            tau_mags
+                .iter()
+                .flat_map(|&tau_mag| {
+                    tau_accs.iter().map(move |&tau_acc| FilterConfig::Vqf {
+                        tau_acc,
+                        tau_mag,
+                        lag,
+                        coning,
+                    })
+                })
+                .collect(),
+        )
+    });
+
+    // The chosen configuration for the detailed figures: Madgwick's global β when swept, else
+    // Mahony's, else VQF's.
+    let chosen = [&madgwick, &mahony, &vqf]
+        .into_iter()
+        .find_map(|s| s.as_ref().and_then(|s| s.global().map(|i| s.configs[i])));
 
     let samples: usize = datasets.iter().map(|d| d.samples.len()).sum();
     let scored: usize = datasets.iter().map(|d| d.scored.len()).sum();
@@ -405,7 +438,7 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
     );
     let _ = writeln!(md, "|---|---|---|---|");
 
-    for (name, sweep) in [("madgwick", &madgwick), ("mahony", &mahony)] {
+    for (name, sweep) in [("madgwick", &madgwick), ("mahony", &mahony), ("vqf", &vqf)] {
         let Some(sweep) = sweep else { continue };
         let best = sweep.best(false);
         let best_ma3 = sweep.best(true);
@@ -426,16 +459,18 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
             "best": per_angle(&best),
             "best_ma3": per_angle(&best_ma3),
         });
-        if name == "madgwick" {
-            entry["grid"] = json!({ "beta": args.beta.to_string() });
-        } else {
-            entry["grid"] = json!({ "kp": args.kp.to_string(), "ki": args.ki.to_string() });
-        }
-        let title = if name == "madgwick" {
-            "Madgwick"
-        } else {
-            "Mahony"
+        let (grid, title) = match name {
+            "madgwick" => (json!({ "beta": args.beta.to_string() }), "Madgwick"),
+            "mahony" => (
+                json!({ "kp": args.kp.to_string(), "ki": args.ki.to_string() }),
+                "Mahony",
+            ),
+            _ => (
+                json!({ "tau_acc": args.tau_acc.to_string(), "tau_mag": args.tau_mag.to_string() }),
+                "VQF",
+            ),
         };
+        entry["grid"] = grid;
         let cell = |b: Option<Best>| {
             b.map_or("–".into(), |b| {
                 format!(
@@ -516,7 +551,31 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
         });
         write_file(
             &args.out.join("mahony_map.svg"),
-            &plot::mahony_map(&kps, &kis, &distance, marked),
+            &plot::gain_map("Mahony", ("Kp", "Ki"), &kps, &kis, &distance, marked),
+        )?;
+    }
+    if let Some(s) = &vqf {
+        let gains = |c: &FilterConfig| match *c {
+            FilterConfig::Vqf {
+                tau_acc, tau_mag, ..
+            } => Some((tau_acc, tau_mag)),
+            FilterConfig::Madgwick { .. } | FilterConfig::Mahony { .. } => None,
+        };
+        write_sweep_csv(&args.out.join("vqf.csv"), "tau_acc,tau_mag", s, |c| {
+            gains(c).map_or_else(String::new, |(a, m)| format!("{a},{m}"))
+        })?;
+        let distance: Vec<f64> = s.metrics.iter().map(|m| s.distance(m)).collect();
+        let marked = s.global().and_then(|i| gains(&s.configs[i]));
+        write_file(
+            &args.out.join("vqf_map.svg"),
+            &plot::gain_map(
+                "VQF",
+                ("tau_acc (s)", "tau_mag (s)"),
+                &tau_accs,
+                &tau_mags,
+                &distance,
+                marked,
+            ),
         )?;
     }
 

@@ -268,9 +268,12 @@ pub fn estimate_vs_truth(
     Ok(svg)
 }
 
-/// Heat map of the distance from the origin of the (roll, pitch, yaw) RMSE over the Mahony grid
-/// (Kp across, Ki up), darker = better, with the chosen point marked.
-pub fn mahony_map(
+/// Heat map of the distance from the origin of the (roll, pitch, yaw) RMSE over a two-gain grid
+/// (`xs` across, `ys` up; `distance` y-major), darker = better, with the chosen point marked:
+/// the Mahony grid (Kp, Ki) and the VQF grid (τ_acc, τ_mag).
+pub fn gain_map(
+    title: &str,
+    (x_desc, y_desc): (&str, &str),
     kps: &[f64],
     kis: &[f64],
     distance: &[f64],
@@ -300,8 +303,9 @@ pub fn mahony_map(
             .copied()
             .fold(f64::NEG_INFINITY, f64::max)
             .min(4.0 * lo.max(1e-9));
-        let caption =
-            format!("Mahony: |(RMSE roll, pitch, yaw)|, darkest {lo:.2} deg, white >= {hi:.2} deg");
+        let caption = format!(
+            "{title}: |(RMSE roll, pitch, yaw)|, darkest {lo:.2} deg, white >= {hi:.2} deg"
+        );
         let mut chart = ChartBuilder::on(&root)
             .caption(caption, ("sans-serif", 20))
             .margin(12)
@@ -311,8 +315,8 @@ pub fn mahony_map(
             .map_err(err)?;
         chart
             .configure_mesh()
-            .x_desc("Kp")
-            .y_desc("Ki")
+            .x_desc(x_desc)
+            .y_desc(y_desc)
             .disable_mesh()
             .draw()
             .map_err(err)?;
@@ -385,7 +389,9 @@ mod tests {
         let svg =
             estimate_vs_truth(&[panel.clone(), (vec![], vec![], vec![]), panel], "test").unwrap();
         assert!(svg.contains("truth") && svg.contains("not scored"));
-        let svg = mahony_map(
+        let svg = gain_map(
+            "Mahony",
+            ("Kp", "Ki"),
             &[0.0, 1.0],
             &[0.0, 0.5],
             &[1.0, 2.0, 3.0, f64::NAN],
