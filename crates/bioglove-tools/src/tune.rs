@@ -2,8 +2,9 @@
 //! with ground truth.
 //!
 //! The stream is decoded once through the real wire decoder; then every grid point (Madgwick β,
-//! Mahony Kp × Ki, and on request VQF τ_acc × τ_mag with the default's step model) runs its own [`ImuTracker`](bioglove_core::fusion::ImuTracker) over the
-//! decoded samples of one IMU, on all cores. Each point's z-y-x Tait-Bryan angles are compared
+//! Mahony Kp × Ki, and on request VQF τ_acc × τ_mag with the default's step model) runs its own
+//! [`ImuTracker`](bioglove_core::fusion::ImuTracker) over the decoded samples of one IMU, on all
+//! cores. Each point's z-y-x Tait-Bryan angles are compared
 //! with the truth's, after removing the constant offset as the thesis did, raw and after a
 //! 3-sample moving average. The global gain is the grid point closest to the origin in
 //! (RMSE roll, RMSE pitch, RMSE yaw) space; at that gain the tool reports the static-hold RMSE,
