@@ -166,60 +166,42 @@ pub async fn sign_in(c: &fantoccini::Client, username: &str) {
         .unwrap();
 }
 
-/// chromedriver's network emulation (`POST /session/{id}/chromium/network_conditions`).
+/// A chromedriver extension command: `POST /session/{id}/{path}` with a JSON body (network
+/// emulation, Chrome DevTools Protocol), which WebDriver itself does not have.
 #[derive(Debug)]
-struct NetworkConditions {
-    offline: bool,
+struct ChromedriverCommand {
+    path: &'static str,
+    body: serde_json::Value,
 }
 
-impl fantoccini::wd::WebDriverCompatibleCommand for NetworkConditions {
+impl fantoccini::wd::WebDriverCompatibleCommand for ChromedriverCommand {
     fn endpoint(
         &self,
         base_url: &url::Url,
         session_id: Option<&str>,
     ) -> Result<url::Url, url::ParseError> {
         let session = session_id.expect("a WebDriver session");
-        base_url.join(&format!("session/{session}/chromium/network_conditions"))
+        base_url.join(&format!("session/{session}/{}", self.path))
     }
 
     fn method_and_body(&self, _: &url::Url) -> (axum::http::Method, Option<String>) {
-        // No added latency, no throughput limit (-1): only the cut.
-        let body = serde_json::json!({"network_conditions": {
-            "offline": self.offline, "latency": 0, "download_throughput": -1, "upload_throughput": -1,
-        }});
-        (axum::http::Method::POST, Some(body.to_string()))
+        (axum::http::Method::POST, Some(self.body.to_string()))
     }
 }
 
 /// Cuts Chromium's network (`true`) or gives it back (`false`): requests fail in the network
 /// stack as with a pulled cable, `navigator.onLine` follows, and `offline`/`online` events fire.
 pub async fn set_offline(c: &Client, offline: bool) {
-    c.issue_cmd(NetworkConditions { offline })
-        .await
-        .unwrap_or_else(|e| panic!("set Chromium offline={offline}: {e}"));
-}
-
-/// A Chrome DevTools Protocol command through chromedriver (`POST /session/{id}/goog/cdp/execute`).
-#[derive(Debug)]
-struct Cdp {
-    method: &'static str,
-    params: serde_json::Value,
-}
-
-impl fantoccini::wd::WebDriverCompatibleCommand for Cdp {
-    fn endpoint(
-        &self,
-        base_url: &url::Url,
-        session_id: Option<&str>,
-    ) -> Result<url::Url, url::ParseError> {
-        let session = session_id.expect("a WebDriver session");
-        base_url.join(&format!("session/{session}/goog/cdp/execute"))
-    }
-
-    fn method_and_body(&self, _: &url::Url) -> (axum::http::Method, Option<String>) {
-        let body = serde_json::json!({"cmd": self.method, "params": self.params});
-        (axum::http::Method::POST, Some(body.to_string()))
-    }
+    // No added latency, no throughput limit (-1): only the cut.
+    let body = serde_json::json!({"network_conditions": {
+        "offline": offline, "latency": 0, "download_throughput": -1, "upload_throughput": -1,
+    }});
+    c.issue_cmd(ChromedriverCommand {
+        path: "chromium/network_conditions",
+        body,
+    })
+    .await
+    .unwrap_or_else(|e| panic!("set Chromium offline={offline}: {e}"));
 }
 
 /// Makes Chromium's network stack fail every request whose URL matches one of `patterns` (`*`
@@ -232,8 +214,12 @@ pub async fn block_urls(c: &Client, patterns: &[&str]) {
             serde_json::json!({"urls": patterns}),
         ),
     ] {
-        c.issue_cmd(Cdp { method, params })
-            .await
-            .unwrap_or_else(|e| panic!("CDP {method}: {e}"));
+        let body = serde_json::json!({"cmd": method, "params": params});
+        c.issue_cmd(ChromedriverCommand {
+            path: "goog/cdp/execute",
+            body,
+        })
+        .await
+        .unwrap_or_else(|e| panic!("CDP {method}: {e}"));
     }
 }

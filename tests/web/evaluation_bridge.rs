@@ -7,7 +7,8 @@
 use crate::chrome::{Browser, assert_accessible, shot, sign_in_at};
 use crate::common::*;
 use crate::evaluation_page::{
-    click_button, js, open_page, server_raw_log_records, start, wait_for, wait_on_server,
+    click_button, js, open_finish_dialog, open_page, server_raw_log_records, start, wait_for,
+    wait_on_server,
 };
 use fantoccini::Locator;
 use std::process::Stdio;
@@ -113,15 +114,7 @@ async fn the_page_records_through_the_serial_bridge() {
 
     click_button(&c, "Disconnect").await;
     let frames = js(&c, "return window.bioglove.probe.frames").await;
-    click_button(&c, "Finish").await;
-    assert!(
-        wait_for(
-            &c,
-            "return document.getElementById('finish-dialog').open",
-            5
-        )
-        .await
-    );
+    open_finish_dialog(&c).await;
     click_button(&c, "Save & finish").await;
     let items = wait_on_server(&mut api, "BRIDGE-01", 1).await;
     assert_eq!(items.len(), 1);

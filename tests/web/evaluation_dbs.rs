@@ -6,7 +6,7 @@
 use crate::chrome::{Browser, assert_accessible, shot, sign_in_at};
 use crate::common::*;
 use crate::evaluation_page::{
-    click_button, dialog_values, js, open_page, start, wait_for, wait_on_server,
+    click_button, dialog_values, js, open_finish_dialog, open_page, start, wait_for, wait_on_server,
 };
 use crate::on_both_engines;
 use fantoccini::{Client, Locator, key::Key};
@@ -20,11 +20,6 @@ async fn type_into(c: &Client, name: &str, text: &str) {
         .unwrap_or_else(|e| panic!("input {name}: {e}"));
     input.clear().await.unwrap();
     input.send_keys(text).await.unwrap();
-}
-
-async fn open_dialog(c: &Client) {
-    click_button(c, "Finish").await;
-    assert!(wait_for(c, "return document.getElementById('finish-dialog').open", 5).await);
 }
 
 async fn two_trials_of_one_surgery(app: &TestApp) {
@@ -43,7 +38,7 @@ async fn two_trials_of_one_surgery(app: &TestApp) {
     assert!(wait_for(&c, "return window.bioglove.probe.frames > 80", 10).await);
 
     // Trial 1: the setting, typed; the checkbox and the side from the keyboard.
-    open_dialog(&c).await;
+    open_finish_dialog(&c).await;
     assert!(js(&c, "return document.getElementById('dbs-fields').hidden").await == true);
     let on = c.find(Locator::Id("f-dbs-on")).await.unwrap();
     on.send_keys(" ").await.unwrap();
@@ -105,7 +100,7 @@ async fn two_trials_of_one_surgery(app: &TestApp) {
 
     // Trial 2: the dialog keeps the setting; only the amplitude changes.
     tokio::time::sleep(Duration::from_millis(500)).await;
-    open_dialog(&c).await;
+    open_finish_dialog(&c).await;
     let v = dialog_values(&c).await;
     for (name, kept) in [
         ("dbs.side", "left"),

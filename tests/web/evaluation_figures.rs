@@ -12,11 +12,11 @@
 
 use crate::chrome::{Browser, shot, sign_in_at};
 use crate::common::*;
-use crate::evaluation_page::{FAKE_BLE, click_button, js, open_page, scenario, start, wait_for};
-use base64::Engine as _;
-use bioglove_core::protocol::ble;
+use crate::evaluation_page::{
+    FAKE_BLE, ble_ids, ble_notifications, click_button, js, open_page, scenario, start, wait_for,
+};
 use bioglove_sim::{SimConfig, simulate};
-use serde_json::{Value, json};
+use serde_json::json;
 use std::io::Write as _;
 use std::time::Instant;
 
@@ -86,17 +86,7 @@ async fn evaluation_figures() {
         },
     )
     .unwrap();
-    let notes: Vec<Value> = sim
-        .notifications
-        .iter()
-        .map(|n| {
-            json!([
-                n.receive_t_s,
-                base64::engine::general_purpose::STANDARD.encode(&n.bytes)
-            ])
-        })
-        .collect();
-    let ids = json!({"service": ble::SERVICE_UUID, "tx": ble::TX_CHARACTERISTIC_UUID, "rx": ble::RX_CHARACTERISTIC_UUID}).to_string();
+    let (notes, ids) = (ble_notifications(&sim), ble_ids());
 
     sign_in_at(&c, &app.base, "a1").await;
     open_page(&c).await;

@@ -9,17 +9,16 @@
 use crate::chrome::{Browser, assert_accessible, shot, sign_in_at};
 use crate::common::*;
 use crate::evaluation_page::{
-    click_button, dialog_values, js, open_page, server_evaluations, start, wait_for,
+    ble_ids, ble_notifications, click_button, dialog_values, js, open_finish_dialog, open_page,
+    server_evaluations, start, wait_for,
 };
 use crate::on_both_engines;
-use base64::Engine as _;
-use bioglove_core::protocol::ble;
 use bioglove_core::session::{EvaluationSession, EvaluationSetup, Maxima};
 use bioglove_core::{Limb, Placement};
 use bioglove_sim::kinematics::random_misalignment;
 use bioglove_sim::{Scenario, SensorModel, SimConfig, simulate};
 use fantoccini::{Client, Locator, key::Key};
-use serde_json::{Value, json};
+use serde_json::json;
 use std::time::Duration;
 
 /// When the recording's procedure starts, seconds (still thumb-up before).
@@ -141,22 +140,7 @@ async fn the_page_calibrates_the_mounting(app: &TestApp) {
         )
     });
     assert!(truth.0 > 55.0 && truth.1 > 45.0, "{truth:?}");
-    let notes: Vec<Value> = sim
-        .notifications
-        .iter()
-        .map(|n| {
-            json!([
-                n.receive_t_s,
-                base64::engine::general_purpose::STANDARD.encode(&n.bytes)
-            ])
-        })
-        .collect();
-    let ids = json!({
-        "service": ble::SERVICE_UUID,
-        "tx": ble::TX_CHARACTERISTIC_UUID,
-        "rx": ble::RX_CHARACTERISTIC_UUID,
-    })
-    .to_string();
+    let (notes, ids) = (ble_notifications(&sim), ble_ids());
 
     sign_in_at(&c, &app.base, "a1").await;
     open_page(&c).await;
@@ -245,15 +229,7 @@ async fn the_page_calibrates_the_mounting(app: &TestApp) {
         "the replay ended"
     );
     tokio::time::sleep(Duration::from_millis(300)).await;
-    click_button(&c, "Finish").await;
-    assert!(
-        wait_for(
-            &c,
-            "return document.getElementById('finish-dialog').open",
-            5
-        )
-        .await
-    );
+    open_finish_dialog(&c).await;
     let values = dialog_values(&c).await;
     let shown = |field: &str| -> f64 { values[field].as_str().unwrap().parse().unwrap() };
     let (flexion, extension) = (shown("max_flexion"), shown("max_extension"));

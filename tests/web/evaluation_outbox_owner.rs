@@ -7,8 +7,8 @@
 use crate::chrome::{Browser, assert_accessible, shot, sign_in, sign_in_at};
 use crate::common::*;
 use crate::evaluation_page::{
-    click_button, js, open_page, server_evaluations, server_raw_log_records, start, wait_for,
-    wait_on_server,
+    click_button, js, open_finish_dialog, open_page, server_evaluations, server_raw_log_records,
+    start, wait_for, wait_on_server,
 };
 use crate::evaluation_sign_in_again::signed_in_hours_ago;
 use crate::on_both_engines;
@@ -27,8 +27,7 @@ async fn record(c: &Client, patient: &str) -> u64 {
         .await
         .as_u64()
         .unwrap();
-    click_button(c, "Finish").await;
-    assert!(wait_for(c, "return document.getElementById('finish-dialog').open", 5).await);
+    open_finish_dialog(c).await;
     frames
 }
 

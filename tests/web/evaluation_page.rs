@@ -188,6 +188,43 @@ pub async fn start(c: &Client, patient: &str, limb: &str) {
     assert!(wait_for(c, "return !document.getElementById('record').hidden", 5).await);
 }
 
+/// Opens the finish dialog ("Finish") and waits until it is open.
+pub async fn open_finish_dialog(c: &Client) {
+    click_button(c, "Finish").await;
+    assert!(
+        wait_for(c, "return document.getElementById('finish-dialog').open", 5).await,
+        "the finish dialog opened"
+    );
+}
+
+/// A simulation's notifications as the fake Bluetooth glove replays them: `[receive time s,
+/// base64 bytes]`, each at most the 20 bytes of a BLE notification.
+pub fn ble_notifications(sim: &bioglove_sim::Simulation) -> Vec<Value> {
+    sim.notifications
+        .iter()
+        .map(|n| {
+            assert!(
+                n.bytes.len() <= 20,
+                "BLE notifications carry at most 20 bytes"
+            );
+            json!([
+                n.receive_t_s,
+                base64::engine::general_purpose::STANDARD.encode(&n.bytes)
+            ])
+        })
+        .collect()
+}
+
+/// The glove's service and characteristic UUIDs, as the fake Bluetooth glove takes them.
+pub fn ble_ids() -> String {
+    json!({
+        "service": ble::SERVICE_UUID,
+        "tx": ble::TX_CHARACTERISTIC_UUID,
+        "rx": ble::RX_CHARACTERISTIC_UUID,
+    })
+    .to_string()
+}
+
 /// The finish dialog's field values.
 pub async fn dialog_values(c: &Client) -> serde_json::Map<String, Value> {
     let v = js(
@@ -272,20 +309,7 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
         },
     )
     .unwrap();
-    let notes: Vec<Value> = sim
-        .notifications
-        .iter()
-        .map(|n| {
-            assert!(
-                n.bytes.len() <= 20,
-                "BLE notifications carry at most 20 bytes"
-            );
-            json!([
-                n.receive_t_s,
-                base64::engine::general_purpose::STANDARD.encode(&n.bytes)
-            ])
-        })
-        .collect();
+    let notes = ble_notifications(&sim);
 
     sign_in_at(&c, &app.base, "a1").await;
 
@@ -294,12 +318,7 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
     assert_accessible(&c, "evaluation page, start dialog").await;
     shot(&c, "eval-1-start").await;
     start(&c, "E2E-001", "right").await;
-    let ids = json!({
-        "service": ble::SERVICE_UUID,
-        "tx": ble::TX_CHARACTERISTIC_UUID,
-        "rx": ble::RX_CHARACTERISTIC_UUID,
-    })
-    .to_string();
+    let ids = ble_ids();
     c.execute(
         FAKE_BLE,
         vec![json!(notes), json!(DROP_AT_S), json!(BACK_AT_S), json!(ids)],
@@ -359,15 +378,7 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
     let warnings_seen = js(&c, "return document.getElementById('warnings').textContent").await;
     eprintln!("warnings at the end: {warnings_seen}");
 
-    click_button(&c, "Finish").await;
-    assert!(
-        wait_for(
-            &c,
-            "return document.getElementById('finish-dialog').open",
-            5
-        )
-        .await
-    );
+    open_finish_dialog(&c).await;
     let values = dialog_values(&c).await;
     shot(&c, "eval-3-finish-dialog").await;
     assert_accessible(&c, "evaluation page, finish dialog").await;
@@ -484,15 +495,7 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
     assert!(wait_for(&c, "return window.bioglove.probe.frames > 80", 10).await);
     click_button(&c, "Disconnect").await;
     let frames_2 = js(&c, "return window.bioglove.probe.frames").await;
-    click_button(&c, "Finish").await;
-    assert!(
-        wait_for(
-            &c,
-            "return document.getElementById('finish-dialog').open",
-            5
-        )
-        .await
-    );
+    open_finish_dialog(&c).await;
     // Chromium's own network is cut (not the page's fetch): the upload fails in the network stack.
     js(
         &c,
@@ -623,15 +626,7 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
         .await
         .as_u64()
         .unwrap();
-    click_button(&c, "Finish").await;
-    assert!(
-        wait_for(
-            &c,
-            "return document.getElementById('finish-dialog').open",
-            5
-        )
-        .await
-    );
+    open_finish_dialog(&c).await;
     // This time only the raw log's request fails (blocked in Chromium's network stack), after the
     // evaluation itself was stored: the retry sends it again without doubling anything.
     block_urls(&c, &["*/raw-log*"]).await;

@@ -9,8 +9,8 @@
 use crate::chrome::{Browser, assert_accessible, shot, sign_in_at};
 use crate::common::*;
 use crate::evaluation_page::{
-    click_button, dialog_values, js, open_page, scenario, server_raw_log_records, start, wait_for,
-    wait_on_server,
+    click_button, dialog_values, js, open_finish_dialog, open_page, scenario,
+    server_raw_log_records, start, wait_for, wait_on_server,
 };
 use base64::Engine as _;
 use bioglove_sim::{SensorModel, SimConfig, simulate};
@@ -217,15 +217,7 @@ async fn the_page_records_over_web_serial_through_a_pulled_cable() {
         "the 3D view bent the hand {bend}° at most, the wrist went {widest}°"
     );
 
-    click_button(&c, "Finish").await;
-    assert!(
-        wait_for(
-            &c,
-            "return document.getElementById('finish-dialog').open",
-            5
-        )
-        .await
-    );
+    open_finish_dialog(&c).await;
     let values = dialog_values(&c).await;
     for (field, truth) in expected {
         let shown: f64 = values[field].as_str().unwrap().parse().unwrap();

@@ -6,8 +6,8 @@
 use crate::chrome::{Browser, assert_accessible, shot, sign_in_at};
 use crate::common::*;
 use crate::evaluation_page::{
-    click_button, js, open_page, server_evaluations, server_raw_log_records, start, wait_for,
-    wait_on_server,
+    click_button, js, open_finish_dialog, open_page, server_evaluations, server_raw_log_records,
+    start, wait_for, wait_on_server,
 };
 use crate::on_both_engines;
 use bioglove::db::Db;
@@ -58,15 +58,7 @@ async fn the_outbox_survives_the_end_of_the_sign_in(app: &TestApp) {
     )
     .await;
 
-    click_button(&c, "Finish").await;
-    assert!(
-        wait_for(
-            &c,
-            "return document.getElementById('finish-dialog').open",
-            5
-        )
-        .await
-    );
+    open_finish_dialog(&c).await;
     click_button(&c, "Save & finish").await;
     assert!(
         wait_for(

@@ -5,7 +5,7 @@
 
 use crate::chrome::{Browser, assert_accessible, shot, sign_in_at};
 use crate::common::*;
-use crate::evaluation_page::{click_button, js, open_page, start, wait_for};
+use crate::evaluation_page::{click_button, js, open_finish_dialog, open_page, start, wait_for};
 use crate::on_both_engines;
 use fantoccini::{Client, Locator};
 use serde_json::Value;
@@ -59,8 +59,7 @@ async fn flexion_bar(c: &Client, base: &str, patient: &str) -> (f64, f64, f64) {
     .await;
     let v: (f64, f64, f64) = serde_json::from_value(v).unwrap();
     // Done with it: finished and uploaded, so the next visit starts afresh.
-    click_button(c, "Finish").await;
-    assert!(wait_for(c, "return document.getElementById('finish-dialog').open", 5).await);
+    open_finish_dialog(c).await;
     click_button(c, "Save & finish").await;
     assert!(
         wait_for(
