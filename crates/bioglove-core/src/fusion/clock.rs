@@ -59,6 +59,10 @@ pub struct SampleClock {
     measured: Measured,
     /// The device's nominal loop period (the profile's fallback step), seconds.
     nominal_s: f64,
+    /// Frames since the slope was last taken.
+    since_slope: usize,
+    /// Reused by [`SampleClock::slope`], so a step allocates nothing.
+    scratch: Vec<f64>,
 }
 
 /// How a [`SampleClock`]'s period was measured.
@@ -80,6 +84,11 @@ impl SampleClock {
     /// earlier stream is kept: a burst right after a reconnect gives no interval worth taking).
     pub const MIN_FRAMES: usize = 16;
 
+    /// Once a period is measured, the slope is taken again every this many frames: the loop
+    /// does not change, and the median over a window is the costly part of a step (every frame,
+    /// it made `bioglove tune` six times slower).
+    pub const SLOPE_EVERY: usize = 16;
+
     /// The largest median distance of a window's receive times from their line, in periods,
     /// for its slope to be taken as the period. Bluetooth's connection events (7.5–30 ms) stay within
     /// it at 22 Hz; a receiver handing over frames in bursts of two or more periods does not.
@@ -93,6 +102,8 @@ impl SampleClock {
             period_s: fallback_dt_s,
             measured: Measured::Not,
             nominal_s: fallback_dt_s,
+            since_slope: 0,
+            scratch: Vec::new(),
         }
     }
 
@@ -138,9 +149,12 @@ impl SampleClock {
 
     /// The period for the frame just added, and whether the receive times gave it.
     fn period(&mut self, t_s: f64) -> (f64, bool) {
+        self.since_slope += 1;
         if self.recent.len() >= Self::MIN_FRAMES
+            && (self.measured == Measured::Not || self.since_slope >= Self::SLOPE_EVERY)
             && let Some((slope, clean)) = self.slope()
         {
+            self.since_slope = 0;
             // The glove's loop does not change: a slope far from the period measured so far
             // comes from a window that is mostly one burst (what a stalled receiver held back
             // arrives in a row, even evenly spaced).
@@ -200,32 +214,34 @@ impl SampleClock {
     /// fit: a stall delays a run of frames, and a least-squares slope through a window holding
     /// one is off by a fifth at the start of a recording (every step then too long until it is
     /// followed back), where the median slope is not moved by it.
-    fn slope(&self) -> Option<(f64, bool)> {
-        let points: Vec<(f64, f64)> = {
-            let (i0, t0) = self.recent[0];
-            self.recent
-                .iter()
-                .map(|&(i, t)| ((i - i0) as f64, t - t0))
-                .collect()
-        };
-        let half = points.len() / 2;
-        let mut slopes = Vec::with_capacity(half * (half + 1) / 2);
-        for (a, &(ia, ta)) in points.iter().enumerate() {
-            for &(ib, tb) in points.iter().skip(a + half) {
-                slopes.push((tb - ta) / (ib - ia));
+    fn slope(&mut self) -> Option<(f64, bool)> {
+        let (i0, t0) = self.recent[0];
+        let point = |&(i, t): &(u64, f64)| ((i - i0) as f64, t - t0);
+        let half = self.recent.len() / 2;
+        // One buffer, kept between calls, for the slopes and then the distances.
+        let scratch = &mut self.scratch;
+        scratch.clear();
+        for (a, pa) in self.recent.iter().enumerate() {
+            let (ia, ta) = point(pa);
+            for (ib, tb) in self.recent.iter().skip(a + half).map(point) {
+                scratch.push((tb - ta) / (ib - ia));
             }
         }
-        let slope = median(&mut slopes)?;
+        let slope = median(scratch)?;
         if !(slope.is_finite() && slope > 0.0 && slope <= super::MAX_DT_S) {
             return None;
         }
-        let mut offsets: Vec<f64> = points.iter().map(|&(i, t)| t - slope * i).collect();
-        let offset = median(&mut offsets)?;
-        let mut distances: Vec<f64> = points
-            .iter()
-            .map(|&(i, t)| (t - offset - slope * i).abs())
-            .collect();
-        let scatter = median(&mut distances)?;
+        scratch.clear();
+        scratch.extend(self.recent.iter().map(point).map(|(i, t)| t - slope * i));
+        let offset = median(scratch)?;
+        scratch.clear();
+        scratch.extend(
+            self.recent
+                .iter()
+                .map(point)
+                .map(|(i, t)| (t - offset - slope * i).abs()),
+        );
+        let scatter = median(scratch)?;
         Some((slope, scatter <= Self::MAX_SCATTER * slope))
     }
 }
