@@ -988,6 +988,30 @@ fn a_start_in_a_disturbed_field_is_flagged_and_follows_the_field_once_it_is_cons
 }
 
 #[test]
+fn a_still_start_in_a_field_turned_vertical_at_the_hand_reads_the_hand_in_line() {
+    let (limb, placement) = (Limb::Right, Placement::Top);
+    // Palm down, wrist straight and still. An object at the hand cancels the horizontal field
+    // but for 12 mG pointing west: the hand's field has no usable heading (the guard gets no
+    // field pair at all), and its filter takes a heading 90° off from that remnant. The object
+    // leaves at loop 300 (13.6 s).
+    let poses = hold(pose(30.0, 0.0, 0.0, 0.0, 90.0), 600);
+    let extra = Vector3::new(-FIELD.x, 12.0, 0.0);
+    let samples = with_hand_field(stream(limb, placement, &poses), extra, |k| k < 300);
+    wrist_errors(limb, placement, &poses, &samples, |k, s, error| {
+        if k < 300 {
+            // Nothing shows the relative heading: a guess, said to be one, but not the
+            // disturbed filter's.
+            assert!(!s.relative_heading_trusted(), "loop {k}");
+            assert!(error < 3.0, "loop {k}: {error}°");
+        }
+        if k >= 300 + 110 {
+            assert!(s.relative_heading_trusted(), "loop {k}");
+            assert!(error < 3.0, "loop {k}: {error}°");
+        }
+    });
+}
+
+#[test]
 fn a_disturbance_that_stays_from_the_start_is_overcome_by_the_wrist_constraint() {
     let (limb, placement) = (Limb::Right, Placement::Top);
     // Forearm palm down and raised 20°, the wrist flexing and deviating; it starts deviated by

@@ -389,10 +389,11 @@ impl RelativeHeadingGuard {
         let hand6 = about_z(-offsets_rad.0) * segments.hand;
         let arm6 = about_z(-offsets_rad.1) * segments.arm;
         let first = self.trusted_rad.is_none();
-        if first && field.is_some() && !close {
-            // A start in fields that differ is not followed, and the disturbed field's value is
-            // arbitrary: start from the hand in line with the forearm seen from above, which is
-            // off by the wrist's angle in the horizontal plane at most.
+        if first && !close {
+            // A start in fields that differ, or with no field pair (a field with no usable
+            // heading, as where an object cancels its horizontal part), is not followed: the
+            // filters' value is arbitrary there. Start from the hand in line with the forearm
+            // seen from above, which is off by the wrist's angle in the horizontal plane at most.
             self.held = true;
             self.trusted_rad = Some(in_line(&hand6, &arm6).unwrap_or(measured));
         }
