@@ -195,24 +195,34 @@ fn vertical_forearm_without_any_heading_assumes_one_then_holds_headings() {
 }
 
 #[test]
-fn steep_but_not_vertical_start_latches_the_axis_heading() {
+fn steep_start_with_a_tilted_forearm_imu_assumes_no_twist() {
+    // Forearm raised 82° from thumb up, the forearm IMU tilted 5° on it: its long axis's heading
+    // is off by up to about 5° / cos 82° (36°), which a latched axis heading would put into
+    // pronation. Assuming no twist at the first pose is off by that pose's pronation only.
     let limb = Limb::Left;
-    let mut est = AnatomicalEstimator::new(limb);
-    let at = |e: f64, p: f64| {
-        model::segments(
-            limb,
-            ArmPosture::new(-120.0, e),
-            WristAngles::new(0.0, 0.0, p),
-        )
-    };
-    let out = est.estimate(&at(80.0, 25.0)).unwrap();
-    assert_eq!(out.heading_source, HeadingSource::ForearmAxis);
-    assert!(out.near_vertical);
-    assert_relative_eq!(out.angles.pronation_supination_deg, 25.0, epsilon = 1e-9);
-    assert_relative_eq!(est.held_heading_deg().unwrap(), -120.0, epsilon = 1e-9);
-    let out = est.estimate(&at(90.0, -40.0)).unwrap();
-    assert_eq!(out.heading_source, HeadingSource::Held);
-    assert_relative_eq!(out.angles.pronation_supination_deg, -40.0, epsilon = 1e-9);
+    for axis in [Vector3::x_axis(), Vector3::z_axis()] {
+        let tilt = UnitQuaternion::from_axis_angle(&axis, deg(5.0));
+        let at = |e: f64, p: f64| {
+            let seg = model::segments(
+                limb,
+                ArmPosture::new(-120.0, e),
+                WristAngles::new(0.0, 0.0, p),
+            );
+            Segments {
+                arm: seg.arm * tilt,
+                hand: seg.hand,
+            }
+        };
+        let mut est = AnatomicalEstimator::new(limb);
+        let out = est.estimate(&at(82.0, 0.0)).unwrap();
+        assert_eq!(out.heading_source, HeadingSource::Assumed);
+        assert!(out.near_vertical);
+        assert!(out.angles.pronation_supination_deg.abs() < 2.0, "{out:?}");
+        let out = est.estimate(&at(90.0, -40.0)).unwrap();
+        assert_eq!(out.heading_source, HeadingSource::Assumed);
+        let p = out.angles.pronation_supination_deg;
+        assert!(diff_deg(p, -40.0) < 5.0, "tilted about {axis:?}: {p}°");
+    }
 }
 
 #[test]
@@ -551,14 +561,14 @@ proptest! {
     }
 
     /// The default method inverts the generative model over the anatomical range, for every limb
-    /// and placement, with no neutral captured and no heading seen before (forearm up to 85°
-    /// steep; beyond that a fresh estimator has to assume a heading).
+    /// and placement, with no neutral captured and no heading seen before (forearm up to 75°
+    /// steep, the vertical threshold; beyond that a fresh estimator assumes a heading).
     #[test]
     fn round_trips_model_without_neutral(
         limb in limb_strategy(),
         placement in placement_strategy(),
         heading in -180.0f64..180.0,
-        elevation in -85.0f64..85.0,
+        elevation in -74.9f64..74.9,
         f in -80.0f64..90.0,
         u in -30.0f64..40.0,
         p in -90.0f64..90.0,

@@ -17,11 +17,12 @@
 //!   its axis is undefined (exactly vertical) or noisy (the heading error grows as
 //!   1/cos e, and it goes one-to-one into pronation). The estimator then holds the last heading
 //!   seen outside that zone, or the captured neutral's ([`HeadingSource::Held`]). With neither
-//!   (the forearm was near vertical from the start), it latches a heading on the first
-//!   near-vertical pose and holds it: the axis's own heading while the forearm is below
-//!   [`ASSUMED_ABOVE_DEG`] of elevation, otherwise the heading at which the forearm
-//!   has no twist at that moment ([`HeadingSource::Assumed`]: that first pose reads 0° and later
-//!   pronation is measured from it).
+//!   (the forearm was near vertical from the start), it latches the heading at which the forearm
+//!   has no twist at its first near-vertical pose and holds it ([`HeadingSource::Assumed`]: that
+//!   pose reads 0° and later pronation is measured from it). The axis's own heading is not
+//!   latched there even when it is defined: an IMU tilted on the forearm by ε moves it by up to
+//!   about ε / cos e (27° for 5° at 80° of elevation, 90° at 85°), whereas assuming no twist is
+//!   off by the pronation of that first pose only (none from the neutral start).
 //! - [`AnatomicalEstimator::capture_neutral`] is a one-pose sensor-to-segment calibration: taken
 //!   with the forearm thumb-up and the wrist straight, it zeroes the forearm's twist (removing a
 //!   band turned on the forearm) and makes the current hand-in-forearm rotation the zero of
@@ -111,10 +112,6 @@ pub struct AnatomicalEstimator {
 
 /// Below this horizontal length of the unit forearm axis, its heading is not computed at all.
 const MIN_HORIZONTAL: f64 = 1e-9;
-
-/// With no heading known, a forearm steeper than this (degrees) gets an assumed heading (see
-/// [`HeadingSource::Assumed`]); below it the axis's own heading is latched.
-pub const ASSUMED_ABOVE_DEG: f64 = 85.0;
 
 impl AnatomicalEstimator {
     /// An estimator with the default settings and no captured neutral.
@@ -239,16 +236,11 @@ impl AnatomicalEstimator {
                 },
             )
         } else {
-            // Near vertical with no heading known: latch one and hold it from now on.
-            let steep = y.z.atan2(horizontal).abs() > ASSUMED_ABOVE_DEG.to_radians();
-            let (h, source) = if steep || horizontal <= MIN_HORIZONTAL {
-                (heading_of_untwisted(s, &arm), HeadingSource::Assumed)
-            } else {
-                (y.y.atan2(y.x), HeadingSource::ForearmAxis)
-            };
+            // Near vertical with no heading known: assume no twist now and hold that heading.
+            let h = heading_of_untwisted(s, &arm);
             self.held_heading_rad = Some(h);
-            self.held_is_assumed = source == HeadingSource::Assumed;
-            (h, source)
+            self.held_is_assumed = true;
+            (h, HeadingSource::Assumed)
         };
         let elevation = elevation_along(&y, heading);
         let reference = forearm_reference_rad(self.limb, heading, elevation);
