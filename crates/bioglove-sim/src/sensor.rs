@@ -103,6 +103,24 @@ impl SensorModel {
         power_on_lead_s: 10.0,
     };
 
+    /// The same part after a full per-IMU calibration of what does not drift: the accelerometer's
+    /// offsets, scale and cross-axis errors (a multi-position calibration), the gyroscope's scale
+    /// and cross-axis errors, and the magnetometer's hard and soft iron (an ellipsoid fit instead
+    /// of the glove's min/max mid-point). What remains: noise, the gyroscope's power-on bias and
+    /// its random walk (the at-rest calibration and the filters deal with those), the
+    /// temperature drift of both zero outputs during the warm-up, and quantisation. Used to
+    /// split the simulator's error between the algorithms and the glove's calibration
+    /// (`bioglove bench sim --sensors calibrated`).
+    pub const MPU9250_CALIBRATED: SensorModel = SensorModel {
+        accel_power_on_bias_g: [0.0; 3],
+        rest_tilt_deg: 0.0,
+        scale_tolerance: 0.0,
+        cross_axis_tolerance: 0.0,
+        mag_scale_tolerance: 0.0,
+        mag_calibration_residue_mg: 0.0,
+        ..SensorModel::MPU9250
+    };
+
     /// A perfect sensor: no noise, no bias, no scale or axis error; only the 16-bit quantisation
     /// and the wire's rounding remain.
     pub const IDEAL: SensorModel = SensorModel {

@@ -9,6 +9,12 @@
 //! are compared with the truth of the loop they were sampled in. Reported per scenario, method,
 //! condition and movement: RMSE over the static holds, RMSE over everything, and the largest
 //! absolute error, in degrees.
+//!
+//! `--seeds N` repeats everything with N seeds (other sensor errors, noise, timing and
+//! misalignments) and pools the rows. `--sensors` and `--timing` split the error between the
+//! algorithms and what the glove leaves them: `--sensors calibrated` removes the calibration
+//! residues of the glove's own routines ([`SensorModel::MPU9250_CALIBRATED`]), `--sensors ideal
+//! --timing ideal` leaves perfect sensors sampled exactly at 22 Hz.
 
 use std::fmt::Write as _;
 use std::ops::ControlFlow;
@@ -21,7 +27,7 @@ use bioglove_core::wrist::{GuidedMounting, MountingCalibration, WristAngles};
 use bioglove_core::{ImuId, ImuSample, Limb, Placement};
 use bioglove_sim::kinematics::random_misalignment;
 use bioglove_sim::scenario::LEAD_IN_S;
-use bioglove_sim::{MagneticDisturbance, Scenario, SimConfig, simulate};
+use bioglove_sim::{MagneticDisturbance, Scenario, SensorModel, SimConfig, Timing, simulate};
 use nalgebra::UnitQuaternion;
 use serde::Serialize;
 
@@ -147,9 +153,13 @@ pub struct BenchSimArgs {
     /// Only these conditions (repeatable; default: all).
     #[arg(long, value_enum)]
     pub condition: Vec<Condition>,
-    /// Seed of every simulation.
+    /// Seed of every simulation (the first one with `--seeds`).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Runs every scenario and condition with this many seeds (`--seed`, `--seed` + 1, …): other
+    /// sensor errors, noise, timing and misalignments; the summary pools the rows of all.
+    #[arg(long, default_value_t = 1)]
+    pub seeds: u64,
     /// Mounting misalignment of each IMU in the `misaligned` condition, degrees.
     #[arg(long, default_value_t = 5.0)]
     pub misalignment_deg: f64,
@@ -178,6 +188,48 @@ pub struct BenchSimArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Sensor errors of both IMUs.
+    #[arg(long, value_enum, default_value = "mpu9250")]
+    pub sensors: SensorsArg,
+    /// The glove's loop and link timing.
+    #[arg(long, value_enum, default_value = "glove")]
+    pub timing: TimingArg,
+}
+
+/// The simulated loop and link (`--timing`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[value(rename_all = "snake_case")]
+pub enum TimingArg {
+    /// The glove's: about 22 Hz with 2 ms of jitter per loop, a few frames lost or corrupted.
+    Glove,
+    /// Exactly 22 Hz, nothing lost: the gyroscopes integrate over exactly the loop period.
+    Ideal,
+}
+
+/// The simulated IMUs' errors (`--sensors`): the product's own, or fewer of them to tell what
+/// the algorithms leave from what the glove's calibration leaves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[value(rename_all = "snake_case")]
+pub enum SensorsArg {
+    /// A typical MPU-9250 after the glove's own calibrations (at rest at power-on, `cal`).
+    Mpu9250,
+    /// The same part fully calibrated: no accelerometer offset, scale or cross-axis error, no
+    /// gyroscope scale or cross-axis error, no magnetometer hard- or soft-iron residue (noise,
+    /// gyroscope biases and temperature drift remain).
+    Calibrated,
+    /// Perfect sensors (quantisation only).
+    Ideal,
+}
+
+impl SensorsArg {
+    /// The simulator's sensor model.
+    pub fn model(self) -> SensorModel {
+        match self {
+            SensorsArg::Mpu9250 => SensorModel::MPU9250,
+            SensorsArg::Calibrated => SensorModel::MPU9250_CALIBRATED,
+            SensorsArg::Ideal => SensorModel::IDEAL,
+        }
+    }
 }
 
 fn parse_filter(text: &str) -> Result<FilterConfig, String> {
@@ -189,6 +241,8 @@ fn parse_filter(text: &str) -> Result<FilterConfig, String> {
 pub struct ResultRow {
     /// Scenario name.
     pub scenario: String,
+    /// Seed of the simulation.
+    pub seed: u64,
     /// `thesis` or `default`.
     pub method: &'static str,
     /// `ideal`, `misaligned`, `magnetic_disturbance` or `misaligned_neutral`.
@@ -229,25 +283,30 @@ fn angles_array(a: &WristAngles) -> [f64; 3] {
 pub fn run_one(
     scenario: &Scenario,
     condition: Condition,
+    seed: u64,
     args: &BenchSimArgs,
 ) -> anyhow::Result<Vec<ResultRow>> {
     let limb = Limb::from(args.limb);
     let placement = Placement::from(args.placement);
     let mut config = SimConfig {
-        seed: args.seed,
+        seed,
         limb,
         placement,
         scenario_disturbances: false,
+        sensor: args.sensors.model(),
+        timing: match args.timing {
+            TimingArg::Glove => Timing::GLOVE,
+            TimingArg::Ideal => Timing::IDEAL,
+        },
         ..SimConfig::default()
     };
     match condition {
         Condition::Ideal => {}
         Condition::Misaligned | Condition::MisalignedNeutral => {
-            config.misalignment_deg = random_misalignment(args.seed, args.misalignment_deg)
+            config.misalignment_deg = random_misalignment(seed, args.misalignment_deg)
         }
         Condition::MisalignedCalibrated => {
-            config.misalignment_deg =
-                random_misalignment(args.seed, args.calibration_misalignment_deg)
+            config.misalignment_deg = random_misalignment(seed, args.calibration_misalignment_deg)
         }
         Condition::MagneticDisturbance => {
             // Approaches after the lead-in, stays for most of the movement, leaves before the end.
@@ -365,7 +424,7 @@ pub fn run_one(
             condition.name()
         );
     }
-    Ok(score(&scenario.name, condition, &errors))
+    Ok(score(&scenario.name, condition, seed, &errors))
 }
 
 /// Runs the mounting calibration procedure on the simulated glove of `config` and returns what
@@ -414,7 +473,7 @@ pub fn calibrate_mounting(
 
 /// The report rows of one scenario and condition from its errors (`errors[method][movement]`:
 /// each scored pair's error in degrees and whether the truth held still).
-fn score(scenario: &str, condition: Condition, errors: &Errors) -> Vec<ResultRow> {
+fn score(scenario: &str, condition: Condition, seed: u64, errors: &Errors) -> Vec<ResultRow> {
     let mut rows = Vec::new();
     for (m, method) in METHODS.iter().enumerate() {
         for (k, movement) in MOVEMENTS.iter().enumerate() {
@@ -422,6 +481,7 @@ fn score(scenario: &str, condition: Condition, errors: &Errors) -> Vec<ResultRow
             let still: Vec<f64> = errors[m][k].iter().filter(|e| e.1).map(|e| e.0).collect();
             rows.push(ResultRow {
                 scenario: scenario.to_string(),
+                seed,
                 method,
                 condition: condition.name(),
                 movement,
@@ -468,8 +528,17 @@ pub fn bench(args: &BenchSimArgs) -> anyhow::Result<Report> {
     } else {
         args.condition.clone()
     };
-    let tasks: Vec<(usize, Condition)> = (0..scenarios.len())
-        .flat_map(|s| conditions.iter().map(move |&c| (s, c)))
+    if args.seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    let seeds = args.seed..args.seed.saturating_add(args.seeds);
+    let tasks: Vec<(usize, Condition, u64)> = (0..scenarios.len())
+        .flat_map(|s| {
+            let seeds = seeds.clone();
+            conditions
+                .iter()
+                .flat_map(move |&c| seeds.clone().map(move |seed| (s, c, seed)))
+        })
         .collect();
     let threads = args
         .threads
@@ -478,14 +547,14 @@ pub fn bench(args: &BenchSimArgs) -> anyhow::Result<Report> {
         bail!("--threads must be at least 1");
     }
     let results = parallel_map(tasks.len(), threads, "bench sim", |i| {
-        let (s, c) = tasks[i];
-        run_one(&scenarios[s], c, args)
+        let (s, c, seed) = tasks[i];
+        run_one(&scenarios[s], c, seed, args)
     });
     let mut rows = Vec::new();
     let mut skipped = Vec::new();
-    for (r, &(s, c)) in results.into_iter().zip(&tasks) {
+    for (r, &(s, c, seed)) in results.into_iter().zip(&tasks) {
         let r = r?;
-        if r.is_empty() {
+        if r.is_empty() && seed == args.seed {
             skipped.push(format!("{} ({})", scenarios[s].name, c.name()));
         }
         rows.extend(r);
@@ -517,6 +586,15 @@ pub fn run(args: &BenchSimArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A row's scenario, with its seed when the report holds several.
+fn where_(r: &ResultRow, seeded: bool) -> String {
+    if seeded {
+        format!("{} seed {}", r.scenario, r.seed)
+    } else {
+        r.scenario.clone()
+    }
+}
+
 /// Whether a row misses the targets.
 pub fn over_target(r: &ResultRow) -> bool {
     r.rmse_static.is_some_and(|v| v > TARGET_STATIC_DEG)
@@ -528,6 +606,7 @@ pub fn over_target(r: &ResultRow) -> bool {
 /// the worst error with its scenario; with `all`, every row.
 pub fn summary_text(report: &Report, all: bool) -> String {
     let mut s = String::new();
+    let seeded = report.results.windows(2).any(|w| w[0].seed != w[1].seed);
     let _ = writeln!(
         s,
         "Wrist-angle error on the simulator scenarios (degrees; means over scenarios)\n"
@@ -563,7 +642,8 @@ pub fn summary_text(report: &Report, all: bool) -> String {
                     stats::mean(&alls).map_or("–".into(), |v| format!("{v:.2}")),
                     worst.map_or("–".into(), |w| format!(
                         "{:.1} ({})",
-                        w.max_abs, w.scenario
+                        w.max_abs,
+                        where_(w, seeded)
                     )),
                 );
             }
@@ -612,7 +692,7 @@ pub fn summary_text(report: &Report, all: bool) -> String {
             let _ = writeln!(
                 s,
                 "| {} | {} | {} | {} | {} | {:.2} | {:.2} |",
-                r.scenario,
+                where_(r, seeded),
                 r.condition,
                 r.method,
                 r.movement,
@@ -635,6 +715,7 @@ mod tests {
             scenario: Vec::new(),
             condition: Vec::new(),
             seed: 1,
+            seeds: 1,
             misalignment_deg: 15.0,
             calibration_misalignment_deg: 15.0,
             disturbance_mg: 300.0,
@@ -644,6 +725,8 @@ mod tests {
             all: false,
             filter,
             threads: Some(1),
+            sensors: SensorsArg::Mpu9250,
+            timing: TimingArg::Glove,
         }
     }
 
@@ -655,11 +738,42 @@ mod tests {
     }
 
     #[test]
+    fn seeds_are_pooled_and_sensors_and_timing_are_chosen() {
+        let mut a = args(FilterConfig::default());
+        a.scenario = vec!["rest".into()];
+        a.condition = vec![Condition::Ideal];
+        a.seeds = 2;
+        let worst_static = |a: &BenchSimArgs| {
+            let rows = bench(a).unwrap().results;
+            let mut seeds: Vec<u64> = rows.iter().map(|r| r.seed).collect();
+            seeds.dedup();
+            assert_eq!(seeds, [1, 2]);
+            assert_eq!(rows.len(), 2 * METHODS.len() * MOVEMENTS.len());
+            rows.iter()
+                .filter(|r| r.method == "default")
+                .filter_map(|r| r.rmse_static)
+                .fold(0.0, f64::max)
+        };
+        // Standing still for a minute, the error is what the sensors' calibration leaves.
+        let glove = worst_static(&a);
+        a.sensors = SensorsArg::Calibrated;
+        let calibrated = worst_static(&a);
+        a.sensors = SensorsArg::Ideal;
+        a.timing = TimingArg::Ideal;
+        let ideal = worst_static(&a);
+        assert!(glove > 2.0 * calibrated, "{glove}° vs {calibrated}°");
+        assert!(calibrated > ideal, "{calibrated}° vs {ideal}°");
+        assert!(ideal < 0.1, "{ideal}°");
+        let text = summary_text(&bench(&a).unwrap(), true);
+        assert!(text.contains("| rest seed 2 | ideal | default |"), "{text}");
+    }
+
+    #[test]
     fn mounting_calibration_removes_a_15_degree_misalignment() {
         let a = args(FilterConfig::default());
         let scenario = Scenario::by_name("radial_palm_down").unwrap();
-        let misaligned = run_one(&scenario, Condition::Misaligned, &a).unwrap();
-        let calibrated = run_one(&scenario, Condition::MisalignedCalibrated, &a).unwrap();
+        let misaligned = run_one(&scenario, Condition::Misaligned, a.seed, &a).unwrap();
+        let calibrated = run_one(&scenario, Condition::MisalignedCalibrated, a.seed, &a).unwrap();
         let (before, after) = (
             worst_default_rmse(&misaligned),
             worst_default_rmse(&calibrated),
@@ -693,6 +807,7 @@ mod tests {
         assert!(used.len() >= 8, "{used:?}");
         let row = |rmse_static, rmse_all| ResultRow {
             scenario: "s".into(),
+            seed: 1,
             method: "default",
             condition: "ideal",
             movement: "radial_ulnar",
@@ -715,7 +830,7 @@ mod tests {
         errors[0][0] = vec![(1.0, true), (-7.0, false), (1.0, true), (1.0, true)];
         // Default method, flexion: moving pairs only.
         errors[1][0] = vec![(2.0, false), (-2.0, false)];
-        let rows = score("s", Condition::Ideal, &errors);
+        let rows = score("s", Condition::Ideal, 1, &errors);
         assert_eq!(rows.len(), 6);
         let thesis = &rows[0];
         assert_eq!(
