@@ -1012,6 +1012,31 @@ fn a_still_start_in_a_field_turned_vertical_at_the_hand_reads_the_hand_in_line()
 }
 
 #[test]
+fn a_start_in_a_field_turned_beyond_the_wrists_range_is_not_trusted() {
+    let (limb, placement) = (Limb::Right, Placement::Top);
+    // Palm down, wrist straight and still. An object at the hand turns its field by 135° about
+    // the vertical without changing its strength or dip: the two IMUs' fields look alike, but
+    // their relative heading would put the hand 135° to the side of the forearm. The object
+    // leaves at loop 300 (13.6 s).
+    let poses = hold(pose(30.0, 0.0, 0.0, 0.0, 90.0), 600);
+    let turned = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 135f64.to_radians());
+    let extra = turned * FIELD - FIELD;
+    let samples = with_hand_field(stream(limb, placement, &poses), extra, |k| k < 300);
+    wrist_errors(limb, placement, &poses, &samples, |k, s, error| {
+        if k < 300 {
+            assert!(!s.relative_heading_trusted(), "loop {k}");
+            assert!(error < 3.0, "loop {k}: {error}°");
+        }
+        // Within 12 s of the object leaving (the averaged field has to swing round from the
+        // turned value first, then stay consistent), the field is trusted again.
+        if k >= 300 + 264 {
+            assert!(s.relative_heading_trusted(), "loop {k}");
+            assert!(error < 3.0, "loop {k}: {error}°");
+        }
+    });
+}
+
+#[test]
 fn a_disturbance_that_stays_from_the_start_is_overcome_by_the_wrist_constraint() {
     let (limb, placement) = (Limb::Right, Placement::Top);
     // Forearm palm down and raised 20°, the wrist flexing and deviating; it starts deviated by

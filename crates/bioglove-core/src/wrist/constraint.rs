@@ -39,7 +39,10 @@
 //! [`RelativeHeadingGuard`] keeps a value of x:
 //!
 //! - it follows the field (time constant [`FOLLOW_TAU_S`]) while that stays within
-//!   [`INNOVATION_TOLERANCE_DEG`] and both IMUs see the same strength and dip; "the field" is the
+//!   [`INNOVATION_TOLERANCE_DEG`], both IMUs see the same strength and dip, and the field's value
+//!   keeps the wrist within its range of motion (`PLAUSIBLE_DEG`: a field turned at one IMU
+//!   without a change of strength or dip, invisible to the other tests, shows there when it
+//!   would put the hand beside or behind the forearm); "the field" is the
 //!   filters' own relative heading (`δ_hand − δ_arm`, smoothed by their magnetometer gains) where
 //!   it agrees with the readings' within that tolerance, the readings' where it does not;
 //! - otherwise the value is *held* (the gyros carry it), and the constraint corrects it: a
@@ -389,7 +392,10 @@ impl RelativeHeadingGuard {
         let hand6 = about_z(-offsets_rad.0) * segments.hand;
         let arm6 = about_z(-offsets_rad.1) * segments.arm;
         let first = self.trusted_rad.is_none();
-        if first && !close {
+        // A field whose value would put the wrist beyond its range of motion is disturbed at one
+        // IMU, however alike the two look (same strength and dip, turned).
+        let possible = plausible(&hand6, &arm6, measured);
+        if first && !(close && possible) {
             // A start in fields that differ, or with no field pair (a field with no usable
             // heading, as where an object cancels its horizontal part), is not followed: the
             // filters' value is arbitrary there. Start from the hand in line with the forearm
@@ -406,7 +412,7 @@ impl RelativeHeadingGuard {
         let contradicted = self.fit.contradicts(measured)
             || fit
                 .is_some_and(|c| wrap_rad(measured - c).abs() > CONSTRAINT_AGREE_DEG.to_radians());
-        let consistent = self.agree_s >= FIELD_CONSISTENT_S && steady && !contradicted;
+        let consistent = self.agree_s >= FIELD_CONSISTENT_S && steady && !contradicted && possible;
 
         let innovation = wrap_rad(measured - trusted);
         if self.held {
@@ -415,7 +421,11 @@ impl RelativeHeadingGuard {
                 self.held = false;
                 trusted = measured;
             }
-        } else if (field.is_some() && !agree) || innovation.abs() > tolerance || contradicted {
+        } else if (field.is_some() && !agree)
+            || innovation.abs() > tolerance
+            || contradicted
+            || !possible
+        {
             // The field moved away from the kept value, the two IMUs see different fields, or
             // the constraint contradicts the field (a disturbance that turned it without changing
             // its strength and dip).
