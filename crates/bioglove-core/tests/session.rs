@@ -953,6 +953,55 @@ fn wrist_errors(
 }
 
 #[test]
+fn accelerometer_offsets_are_found_from_still_poses_and_taken_off() {
+    let (limb, placement) = (Limb::Right, Placement::Top);
+    // Holds of 2 s in poses that point each IMU's axes different ways, the moves between them
+    // 1 s; then 22 s of ulnar deviation, palm down, where the offsets tilt the IMUs by about 2°
+    // and, through the field's dip, turn their relative heading, which the angles follow over
+    // tens of seconds.
+    let stops = [
+        pose(30.0, 0.0, 0.0, 0.0, 90.0),
+        pose(30.0, 0.0, 60.0, 0.0, 90.0),
+        pose(30.0, 0.0, -50.0, 0.0, 90.0),
+        pose(30.0, 0.0, 0.0, 0.0, 0.0),
+        pose(30.0, 0.0, 50.0, 0.0, -80.0),
+        pose(30.0, 40.0, 0.0, 20.0, 45.0),
+        pose(30.0, 0.0, 0.0, 25.0, 90.0),
+    ];
+    let mut poses = hold(stops[0], 44);
+    for w in stops.windows(2) {
+        poses.extend(ramp(w[0], w[1], 22));
+        poses.extend(hold(w[1], 44));
+    }
+    poses.extend(hold(stops[stops.len() - 1], 440));
+    let offsets = [
+        Vector3::new(0.03, -0.02, 0.0),
+        Vector3::new(-0.025, 0.03, 0.0),
+    ];
+    let mut samples = stream(limb, placement, &poses);
+    for s in &mut samples {
+        s.accel_g += offsets[s.imu.index()];
+    }
+    let last_error = |estimate: bool| {
+        let mut setup = EvaluationSetup::new("P-17", limb, placement);
+        setup.estimate_accel_offset = estimate;
+        let mut s = EvaluationSession::new(setup, START_MS).unwrap();
+        feed(&mut s, &samples);
+        let a = s.live().angles.unwrap();
+        let truth = stops[stops.len() - 1].angles;
+        (a.flexion_extension_deg - truth.flexion_extension_deg)
+            .abs()
+            .max((a.radial_ulnar_deg - truth.radial_ulnar_deg).abs())
+    };
+    let (with, without) = (last_error(true), last_error(false));
+    assert!(without > 3.0, "the offsets matter: {without}°");
+    assert!(
+        with < 0.5 * without,
+        "{with}° with the estimate, {without}° without"
+    );
+}
+
+#[test]
 fn a_start_in_a_disturbed_field_is_flagged_and_follows_the_field_once_it_is_consistent() {
     let (limb, placement) = (Limb::Right, Placement::Top);
     // The flexion/deviation sweep, palm down; the object leaves at loop 300 (13.6 s).

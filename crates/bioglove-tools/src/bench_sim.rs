@@ -194,6 +194,10 @@ pub struct BenchSimArgs {
     /// The glove's loop and link timing.
     #[arg(long, value_enum, default_value = "glove")]
     pub timing: TimingArg,
+    /// Leave the accelerometer readings as the glove sends them (no offset estimated from still
+    /// poses), for comparison.
+    #[arg(long)]
+    pub no_accel_offset: bool,
 }
 
 /// The simulated loop and link (`--timing`).
@@ -358,6 +362,7 @@ pub fn run_one(
     let mut setup = EvaluationSetup::new("bench", limb, placement);
     setup.profile = config.profile;
     setup.filter = args.filter;
+    setup.estimate_accel_offset = !args.no_accel_offset;
     if condition == Condition::MisalignedCalibrated {
         setup.mounting_calibration = Some(
             calibrate_mounting(&config, placement)
@@ -727,6 +732,7 @@ mod tests {
             threads: Some(1),
             sensors: SensorsArg::Mpu9250,
             timing: TimingArg::Glove,
+            no_accel_offset: false,
         }
     }
 

@@ -82,6 +82,7 @@
 //! Ours does not: a still, bias-corrected glove can read exactly 0 °/s and should still be pulled
 //! toward gravity and north.
 
+pub mod accel_offset;
 pub mod clock;
 pub mod init;
 mod madgwick;

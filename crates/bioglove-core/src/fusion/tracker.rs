@@ -1,6 +1,8 @@
 //! One IMU's orientation from its stream of samples: axis mapping, the step from receive times
-//! ([`SampleClock`]), magnetometer plausibility gate, then the filter.
+//! ([`SampleClock`]), the accelerometer offset left by the glove's calibration
+//! ([`AccelOffset`]), magnetometer plausibility gate, then the filter.
 
+use super::accel_offset::AccelOffset;
 use super::clock::SampleClock;
 use super::{FilterConfig, OrientationFilter, dps_to_rad_s};
 use crate::profile::DeviceProfile;
@@ -424,6 +426,7 @@ pub struct ImuTracker {
     last_observation: Option<MagObservation>,
     field_heading_6d_rad: Option<f64>,
     clock: SampleClock,
+    accel_offset: Option<AccelOffset>,
     lost_frames: u32,
     last_step_s: f64,
     dt_fallbacks: u64,
@@ -457,6 +460,7 @@ impl ImuTracker {
             last_observation: None,
             field_heading_6d_rad: None,
             clock: SampleClock::new(profile.fallback_dt_s),
+            accel_offset: Some(AccelOffset::new()),
             lost_frames: 0,
             last_step_s: profile.fallback_dt_s,
             dt_fallbacks: 0,
@@ -500,7 +504,20 @@ impl ImuTracker {
         s: &ImuSample,
         peer: Option<MagObservation>,
     ) -> UnitQuaternion<f64> {
+        let lost_before = self.lost_frames;
         let (dt, long_gap) = self.next_dt(s.t_s);
+        let corrected;
+        let s = match &mut self.accel_offset {
+            Some(estimate) => {
+                estimate.push(&s.accel_g, &s.gyro_dps, dt, lost_before);
+                corrected = ImuSample {
+                    accel_g: s.accel_g - estimate.offset_g(),
+                    ..*s
+                };
+                &corrected
+            }
+            None => s,
+        };
         let mag = self.profile.mag_axes.to_sensor_axes(s.mag_mg);
         let raw_mag = mag;
         let step_deg = (dps_to_rad_s(s.gyro_dps) * dt).norm().to_degrees();
@@ -708,10 +725,26 @@ impl ImuTracker {
         self.config
     }
 
-    /// Starts over: the next sample initialises the filter; counters and the magnetometer
-    /// reference are cleared.
+    /// Whether the accelerometer offset is estimated from still poses and taken off the readings
+    /// ([`super::accel_offset`]); on by default. Turning it off forgets the estimate.
+    pub fn set_accel_offset_estimation(&mut self, on: bool) {
+        if on != self.accel_offset.is_some() {
+            self.accel_offset = on.then(AccelOffset::new);
+        }
+    }
+
+    /// The accelerometer offset taken off the readings, g (sensor axes); `None` when it is not
+    /// estimated.
+    pub fn accel_offset_g(&self) -> Option<Vector3<f64>> {
+        self.accel_offset.as_ref().map(AccelOffset::offset_g)
+    }
+
+    /// Starts over: the next sample initialises the filter; counters, the magnetometer
+    /// reference and the accelerometer offset are cleared.
     pub fn reset(&mut self) {
+        let estimates = self.accel_offset.is_some();
         *self = ImuTracker::new(self.config, self.profile);
+        self.set_accel_offset_estimation(estimates);
     }
 }
 

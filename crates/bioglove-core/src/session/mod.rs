@@ -293,14 +293,16 @@ impl EvaluationSession {
         let mut log = Vec::new();
         let log_writer = RawLogWriter::new(&header, &mut log);
 
+        let tracker = || {
+            let mut t = ImuTracker::new(setup.filter, setup.profile);
+            t.set_accel_offset_estimation(setup.estimate_accel_offset);
+            t
+        };
         Ok(EvaluationSession {
             mounting: Mounting::new(setup.limb, setup.placement),
             started_unix_ms,
             started,
-            trackers: [
-                ImuTracker::new(setup.filter, setup.profile),
-                ImuTracker::new(setup.filter, setup.profile),
-            ],
+            trackers: [tracker(), tracker()],
             anatomical: AnatomicalEstimator::new(setup.limb),
             rigidity: RigidityMeter::new(),
             modes: [PairMode::Live; 4],

@@ -120,6 +120,14 @@ pub struct EvaluationSetup {
     /// the nominal mounts of the placement.
     #[serde(default)]
     pub mounting_calibration: Option<MountingCalibration>,
+    /// Whether each IMU's accelerometer offset is estimated from its still poses
+    /// ([`crate::fusion::accel_offset`]); off only to compare with the readings as sent.
+    #[serde(default = "on")]
+    pub estimate_accel_offset: bool,
+}
+
+fn on() -> bool {
+    true
 }
 
 impl EvaluationSetup {
@@ -134,6 +142,7 @@ impl EvaluationSetup {
             targets: Targets::default(),
             profile: DeviceProfile::GLOVE,
             mounting_calibration: None,
+            estimate_accel_offset: true,
         }
     }
 }

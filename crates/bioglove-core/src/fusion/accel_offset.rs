@@ -1,0 +1,260 @@
+//! The accelerometer offset the glove's own calibration leaves, estimated from the still moments
+//! of an evaluation.
+//!
+//! At power-on the glove averages its readings lying "level" and subtracts the mean minus 1 g
+//! on z (SPEC §2, thesis 3.3.2.1). A board tilted by θ on the table leaves an offset of about
+//! sin θ g across z: 2° give 35 mg, and the estimated attitude is off by about as much wherever
+//! the IMU is turned. Through the magnetometer's heading that tilt error is multiplied once more
+//! (by tan of the dip, 1.7 at 60°), so it is the largest error the simulator's MPU-9250 leaves in
+//! the wrist angles (`bioglove bench sim --sensors calibrated`).
+//!
+//! A still IMU measures gravity alone, 1 g whatever its orientation: a still reading of strength
+//! 1 + r g says that the offset has a part r along it. Each still window ([`STILL_S`] of samples
+//! turning less than [`STILL_RATE_DPS`], none lost, with a spread under [`STILL_SPREAD_G`])
+//! gives its mean; the latest mean in each of 26 direction bins is kept so
+//! that a long hold in one pose does not outweigh the others, and the offset is the least-squares
+//! fit of `|m − b| = 1` over the bins with a Gaussian prior on `b` ([`PRIOR_G`], against the
+//! scale and cross-axis errors that change the strength too, [`NORM_SIGMA_G`]). One pose sees only
+//! the part along gravity, which changes nothing there; poses in other directions then show the
+//! parts that tilt the estimate. A fit beyond [`MAX_OFFSET_G`] is not an offset of this kind and
+//! is not applied.
+
+use nalgebra::{Matrix3, Vector3};
+
+/// Duration of a still window, seconds.
+pub const STILL_S: f64 = 0.7;
+/// Largest angular rate of a still sample, °/s (above the gyroscopes' residual bias).
+pub const STILL_RATE_DPS: f64 = 3.0;
+/// Largest distance of a still window's samples from their mean, g (the MPU-9250's noise is
+/// about 2 mg per axis at the glove's bandwidth).
+pub const STILL_SPREAD_G: f64 = 0.02;
+/// Standard deviation of the offset before any still reading, per axis, g.
+pub const PRIOR_G: f64 = 0.03;
+/// Standard deviation of a still mean's strength about 1 g from what is not an offset (scale
+/// and cross-axis errors of about 1 %), g.
+pub const NORM_SIGMA_G: f64 = 0.01;
+/// Largest offset applied, g.
+pub const MAX_OFFSET_G: f64 = 0.1;
+
+/// Direction bins of the still means: the 26 directions of a cube's faces, edges and corners.
+const BINS: usize = 26;
+
+/// The offset estimate of one IMU; see the module docs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AccelOffset {
+    window: Vec<Vector3<f64>>,
+    window_s: f64,
+    bins: [Option<Vector3<f64>>; BINS],
+    offset: Vector3<f64>,
+}
+
+impl Default for AccelOffset {
+    fn default() -> Self {
+        AccelOffset {
+            window: Vec::new(),
+            window_s: 0.0,
+            bins: [None; BINS],
+            offset: Vector3::zeros(),
+        }
+    }
+}
+
+/// The bin of a direction: the nearest of the 26 cube directions.
+fn bin_of(v: &Vector3<f64>) -> usize {
+    let mut best = (0, f64::NEG_INFINITY);
+    let mut k = 0;
+    for i in -1i32..=1 {
+        for j in -1i32..=1 {
+            for l in -1i32..=1 {
+                if (i, j, l) == (0, 0, 0) {
+                    continue;
+                }
+                let d = Vector3::new(f64::from(i), f64::from(j), f64::from(l)).normalize();
+                let c = d.dot(v);
+                if c > best.1 {
+                    best = (k, c);
+                }
+                k += 1;
+            }
+        }
+    }
+    best.0
+}
+
+impl AccelOffset {
+    /// No still reading yet: a zero offset.
+    pub fn new() -> Self {
+        AccelOffset::default()
+    }
+
+    /// The current estimate, g, in the sensor's axes: subtract it from the readings.
+    pub fn offset_g(&self) -> Vector3<f64> {
+        self.offset
+    }
+
+    /// Still poses seen, in distinct directions.
+    pub fn directions(&self) -> usize {
+        self.bins.iter().flatten().count()
+    }
+
+    /// One raw sample (accelerometer g, gyroscope °/s, sensor axes) and its step, seconds. A
+    /// sample lost before it or a moving one ends the current window.
+    pub fn push(
+        &mut self,
+        accel_g: &Vector3<f64>,
+        gyro_dps: &Vector3<f64>,
+        dt_s: f64,
+        lost_before: u32,
+    ) {
+        let usable = accel_g.iter().all(|x| x.is_finite())
+            && gyro_dps.iter().all(|x| x.is_finite())
+            && gyro_dps.norm() <= STILL_RATE_DPS
+            && dt_s.is_finite()
+            && dt_s > 0.0;
+        if !usable || lost_before > 0 {
+            self.window.clear();
+            self.window_s = 0.0;
+            if !usable {
+                return;
+            }
+        }
+        self.window.push(*accel_g);
+        // The first sample's step lies before the window.
+        if self.window.len() > 1 {
+            self.window_s += dt_s;
+        }
+        if self.window_s < STILL_S {
+            return;
+        }
+        let mean = self.window.iter().sum::<Vector3<f64>>() / self.window.len() as f64;
+        let spread = self
+            .window
+            .iter()
+            .map(|a| (a - mean).norm())
+            .fold(0.0, f64::max);
+        self.window.clear();
+        self.window_s = 0.0;
+        if spread > STILL_SPREAD_G || (mean.norm() - 1.0).abs() > MAX_OFFSET_G {
+            return;
+        }
+        self.bins[bin_of(&mean)] = Some(mean);
+        let fit = self.fit();
+        if fit.iter().all(|x| x.is_finite()) && fit.norm() <= MAX_OFFSET_G {
+            self.offset = fit;
+        }
+    }
+
+    /// Gauss–Newton on `Σ (|m − b| − 1)² / σ² + |b|² / σ_b²` over the bins, from zero.
+    fn fit(&self) -> Vector3<f64> {
+        let prior = (NORM_SIGMA_G / PRIOR_G).powi(2);
+        let mut b = Vector3::zeros();
+        for _ in 0..6 {
+            let mut h = Matrix3::identity() * prior;
+            let mut g = b * prior;
+            for m in self.bins.iter().flatten() {
+                let d = m - b;
+                let n = d.norm();
+                if n <= 0.0 {
+                    continue;
+                }
+                // r = |m − b| − 1, ∂r/∂b = −d/|d|.
+                let j = -d / n;
+                h += j * j.transpose();
+                g += j * (n - 1.0);
+            }
+            let Some(step) = h.try_inverse().map(|inv| -(inv * g)) else {
+                break;
+            };
+            b += step;
+            if step.norm() < 1e-6 {
+                break;
+            }
+        }
+        b
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::UnitQuaternion;
+
+    const DT: f64 = 1.0 / 22.0;
+    /// Samples of a still window at 22 Hz.
+    const WINDOW: usize = (STILL_S / DT) as usize + 1;
+
+    /// Still windows of an IMU with `offset` in the poses whose gravity directions are `ups`.
+    fn hold_poses(est: &mut AccelOffset, offset: Vector3<f64>, ups: &[Vector3<f64>]) {
+        for up in ups {
+            for _ in 0..=WINDOW {
+                est.push(&(up.normalize() + offset), &Vector3::zeros(), DT, 0);
+            }
+        }
+    }
+
+    #[test]
+    fn one_pose_sees_only_the_part_along_gravity() {
+        let mut est = AccelOffset::new();
+        let offset = Vector3::new(0.03, -0.02, 0.01);
+        hold_poses(&mut est, offset, &[Vector3::z()]);
+        let b = est.offset_g();
+        assert!(b.x.abs() < 1e-3 && b.y.abs() < 1e-3, "{b}");
+        assert!((b.z - 0.01).abs() < 2e-3, "{b}");
+    }
+
+    #[test]
+    fn poses_in_several_directions_find_the_offset() {
+        let mut est = AccelOffset::new();
+        let offset = Vector3::new(0.03, -0.02, 0.004);
+        let ups: Vec<Vector3<f64>> = [
+            (0.0, 0.0),
+            (70.0, 0.0),
+            (-60.0, 0.0),
+            (0.0, 80.0),
+            (0.0, -50.0),
+        ]
+        .iter()
+        .map(|&(rx, ry): &(f64, f64)| {
+            UnitQuaternion::from_euler_angles(rx.to_radians(), ry.to_radians(), 0.0) * Vector3::z()
+        })
+        .collect();
+        hold_poses(&mut est, offset, &ups);
+        assert!(est.directions() >= 4);
+        let b = est.offset_g();
+        assert!((b - offset).norm() < 0.006, "{b} for {offset}");
+    }
+
+    #[test]
+    fn motion_and_lost_frames_end_a_window_and_wild_readings_are_refused() {
+        let mut est = AccelOffset::new();
+        // Turning: nothing is taken.
+        for _ in 0..3 * WINDOW {
+            est.push(
+                &Vector3::new(0.0, 0.05, 1.0),
+                &Vector3::new(0.0, 0.0, 20.0),
+                DT,
+                0,
+            );
+        }
+        assert_eq!(est.directions(), 0);
+        // A frame lost in every window: never a full window.
+        for k in 0..3 * WINDOW {
+            est.push(&Vector3::z(), &Vector3::zeros(), DT, u32::from(k % 8 == 7));
+        }
+        assert_eq!(est.directions(), 0);
+        // Shaking (a spread of 0.1 g), or a strength 30 % off: not an offset.
+        for k in 0..=WINDOW {
+            let shake = if k % 2 == 0 { 0.1 } else { -0.1 };
+            est.push(&Vector3::new(shake, 0.0, 1.0), &Vector3::zeros(), DT, 0);
+        }
+        for _ in 0..=WINDOW {
+            est.push(&Vector3::new(0.0, 0.0, 1.3), &Vector3::zeros(), DT, 0);
+        }
+        assert_eq!(est.directions(), 0);
+        assert_eq!(est.offset_g(), Vector3::zeros());
+        for _ in 0..=WINDOW {
+            est.push(&Vector3::new(f64::NAN, 0.0, 1.0), &Vector3::zeros(), DT, 0);
+        }
+        assert_eq!(est.offset_g(), Vector3::zeros());
+    }
+}
