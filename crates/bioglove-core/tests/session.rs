@@ -1036,24 +1036,20 @@ fn a_start_in_a_disturbed_field_is_flagged_and_follows_the_field_once_it_is_cons
     assert!(share > 0.05, "{share}");
 }
 
-#[test]
-fn a_still_start_in_a_field_turned_vertical_at_the_hand_reads_the_hand_in_line() {
+/// Palm down, wrist straight and still for 600 loops; `extra_mg` at the hand for the first 300
+/// (13.6 s). While it is there nothing shows the relative heading: the angles must be a guess,
+/// said to be one, from the hand in line with the forearm (not the disturbed field's value);
+/// from `trusted_after` loops after it left, the field is trusted again.
+fn still_start_disturbed_at_the_hand(extra_mg: Vector3<f64>, trusted_after: usize) {
     let (limb, placement) = (Limb::Right, Placement::Top);
-    // Palm down, wrist straight and still. An object at the hand cancels the horizontal field
-    // but for 12 mG pointing west: the hand's field has no usable heading (the guard gets no
-    // field pair at all), and its filter takes a heading 90° off from that remnant. The object
-    // leaves at loop 300 (13.6 s).
     let poses = hold(pose(30.0, 0.0, 0.0, 0.0, 90.0), 600);
-    let extra = Vector3::new(-FIELD.x, 12.0, 0.0);
-    let samples = with_hand_field(stream(limb, placement, &poses), extra, |k| k < 300);
+    let samples = with_hand_field(stream(limb, placement, &poses), extra_mg, |k| k < 300);
     wrist_errors(limb, placement, &poses, &samples, |k, s, error| {
         if k < 300 {
-            // Nothing shows the relative heading: a guess, said to be one, but not the
-            // disturbed filter's.
             assert!(!s.relative_heading_trusted(), "loop {k}");
             assert!(error < 3.0, "loop {k}: {error}°");
         }
-        if k >= 300 + 110 {
+        if k >= 300 + trusted_after {
             assert!(s.relative_heading_trusted(), "loop {k}");
             assert!(error < 3.0, "loop {k}: {error}°");
         }
@@ -1061,28 +1057,21 @@ fn a_still_start_in_a_field_turned_vertical_at_the_hand_reads_the_hand_in_line()
 }
 
 #[test]
+fn a_still_start_in_a_field_turned_vertical_at_the_hand_reads_the_hand_in_line() {
+    // The object cancels the horizontal field but for 12 mG pointing west: the hand's field has
+    // no usable heading (the guard gets no field pair at all), and its filter takes a heading
+    // 90° off from that remnant. Trusted again within 5 s of the object leaving.
+    still_start_disturbed_at_the_hand(Vector3::new(-FIELD.x, 12.0, 0.0), 110);
+}
+
+#[test]
 fn a_start_in_a_field_turned_beyond_the_wrists_range_is_not_trusted() {
-    let (limb, placement) = (Limb::Right, Placement::Top);
-    // Palm down, wrist straight and still. An object at the hand turns its field by 135° about
-    // the vertical without changing its strength or dip: the two IMUs' fields look alike, but
-    // their relative heading would put the hand 135° to the side of the forearm. The object
-    // leaves at loop 300 (13.6 s).
-    let poses = hold(pose(30.0, 0.0, 0.0, 0.0, 90.0), 600);
+    // The object turns the hand's field by 135° about the vertical without changing its
+    // strength or dip: the two IMUs' fields look alike, but their relative heading would put
+    // the hand beside the forearm. Trusted again within 12 s of the object leaving (the
+    // averaged field has to swing round from the turned value first, then stay consistent).
     let turned = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 135f64.to_radians());
-    let extra = turned * FIELD - FIELD;
-    let samples = with_hand_field(stream(limb, placement, &poses), extra, |k| k < 300);
-    wrist_errors(limb, placement, &poses, &samples, |k, s, error| {
-        if k < 300 {
-            assert!(!s.relative_heading_trusted(), "loop {k}");
-            assert!(error < 3.0, "loop {k}: {error}°");
-        }
-        // Within 12 s of the object leaving (the averaged field has to swing round from the
-        // turned value first, then stay consistent), the field is trusted again.
-        if k >= 300 + 264 {
-            assert!(s.relative_heading_trusted(), "loop {k}");
-            assert!(error < 3.0, "loop {k}: {error}°");
-        }
-    });
+    still_start_disturbed_at_the_hand(turned * FIELD - FIELD, 264);
 }
 
 #[test]
