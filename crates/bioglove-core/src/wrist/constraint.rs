@@ -426,9 +426,9 @@ impl RelativeHeadingGuard {
             || contradicted
             || !possible
         {
-            // The field moved away from the kept value, the two IMUs see different fields, or
-            // the constraint contradicts the field (a disturbance that turned it without changing
-            // its strength and dip).
+            // The field moved away from the kept value, the two IMUs see different fields, the
+            // constraint contradicts the field or the field's value puts the wrist out of its
+            // range (a disturbance that turned it without changing its strength and dip).
             self.held = true;
         }
         if !self.held {
