@@ -224,6 +224,50 @@ mod tests {
         assert!((b - offset).norm() < 0.006, "{b} for {offset}");
     }
 
+    proptest::proptest! {
+        /// Whatever the still poses, the estimate leaves less offset than there was, and it is
+        /// never more than the largest one applied.
+        #[test]
+        fn still_poses_never_make_the_offset_worse(
+            bx in -0.04f64..0.04,
+            by in -0.04f64..0.04,
+            bz in -0.01f64..0.01,
+            turns in proptest::collection::vec((-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0), 3..8),
+        ) {
+            let offset = Vector3::new(bx, by, bz);
+            let ups: Vec<Vector3<f64>> = turns
+                .iter()
+                .map(|&(x, y, z)| UnitQuaternion::from_scaled_axis(Vector3::new(x, y, z) * 1.5) * Vector3::z())
+                .collect();
+            let mut est = AccelOffset::new();
+            hold_poses(&mut est, offset, &ups);
+            let b = est.offset_g();
+            proptest::prop_assert!(b.norm() <= MAX_OFFSET_G);
+            proptest::prop_assert!((b - offset).norm() <= offset.norm() + 1e-3, "{} for {}", b, offset);
+        }
+    }
+
+    #[test]
+    fn a_six_position_tour_finds_the_offset_but_for_the_priors_pull() {
+        let mut est = AccelOffset::new();
+        let offset = Vector3::new(-0.03, 0.02, 0.01);
+        let ups = [
+            Vector3::x(),
+            -Vector3::x(),
+            Vector3::y(),
+            -Vector3::y(),
+            Vector3::z(),
+            -Vector3::z(),
+        ];
+        hold_poses(&mut est, offset, &ups);
+        assert_eq!(est.directions(), 6);
+        let b = est.offset_g();
+        assert!(
+            (b - offset).norm() < 0.1 * offset.norm(),
+            "{b} for {offset}"
+        );
+    }
+
     #[test]
     fn motion_and_lost_frames_end_a_window_and_wild_readings_are_refused() {
         let mut est = AccelOffset::new();
