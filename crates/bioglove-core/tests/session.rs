@@ -1002,6 +1002,46 @@ fn accelerometer_offsets_are_found_from_still_poses_and_taken_off() {
 }
 
 #[test]
+fn a_glove_switched_on_far_from_level_is_told_to_be_switched_on_again() {
+    let (limb, placement) = (Limb::Right, Placement::Top);
+    // Palm down and still. The forearm IMU lay tilted by 25° when the glove was switched on, and
+    // its at-rest calibration took the tilt for an offset: it subtracts (sin 25°, 0, cos 25° − 1)
+    // g, 0.43 g, more than the session's estimate takes.
+    let poses = hold(pose(30.0, 0.0, 0.0, 0.0, 90.0), 66);
+    let mut samples = stream(limb, placement, &poses);
+    let tilt = 25f64.to_radians();
+    for s in samples.iter_mut().filter(|s| s.imu == ImuId::Arm) {
+        s.accel_g -= Vector3::new(tilt.sin(), 0.0, tilt.cos() - 1.0);
+    }
+    let mut s = session(limb, placement, AngleMethod::Anatomical);
+    let offset_warnings = |s: &EvaluationSession| -> Vec<Warning> {
+        s.warnings()
+            .into_iter()
+            .filter(|w| matches!(w, Warning::AccelerometerOffset { .. }))
+            .collect()
+    };
+    feed(&mut s, &samples[..4]);
+    assert!(offset_warnings(&s).is_empty(), "not before a still window");
+    feed(&mut s, &samples[4..]);
+    let warnings = offset_warnings(&s);
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    let Warning::AccelerometerOffset {
+        imu,
+        strength_off_pct,
+    } = warnings[0]
+    else {
+        unreachable!()
+    };
+    assert_eq!(imu, ImuId::Arm);
+    // Level again, it reads (−sin 25°, 0, 2 − cos 25°): 1.17 g.
+    assert_eq!(strength_off_pct, 17);
+    // A glove that was level says nothing.
+    let mut level = session(limb, placement, AngleMethod::Anatomical);
+    feed(&mut level, &stream(limb, placement, &poses));
+    assert!(offset_warnings(&level).is_empty());
+}
+
+#[test]
 fn a_start_in_a_disturbed_field_is_flagged_and_follows_the_field_once_it_is_consistent() {
     let (limb, placement) = (Limb::Right, Placement::Top);
     // The flexion/deviation sweep, palm down; the object leaves at loop 300 (13.6 s).

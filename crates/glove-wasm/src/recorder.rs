@@ -162,6 +162,19 @@ pub fn warning_text(w: &Warning) -> String {
              and deviation may be off until then."
                 .into()
         }
+        Warning::AccelerometerOffset {
+            imu,
+            strength_off_pct,
+        } => format!(
+            "The {} sensor reads gravity {}% off while still: the glove was not lying flat when \
+             it was switched on, and tilts are off. Switch the glove off, lay it flat on a table \
+             and switch it on again.",
+            match imu {
+                ImuId::Hand => "hand",
+                ImuId::Arm => "forearm",
+            },
+            strength_off_pct.abs()
+        ),
         Warning::SamplesRejected { total } => {
             format!("{total} samples with invalid numbers were refused.")
         }
@@ -1099,5 +1112,15 @@ mod tests {
         })
         .unwrap();
         assert_eq!(json["warning"], "frames_dropped");
+        let w = Warning::AccelerometerOffset {
+            imu: ImuId::Arm,
+            strength_off_pct: -12,
+        };
+        let text = warning_text(&w);
+        assert!(text.contains("forearm") && text.contains("12%"), "{text}");
+        assert!(text.contains("switch it on again"), "{text}");
+        let json = serde_json::to_value(w).unwrap();
+        assert_eq!(json["warning"], "accelerometer_offset");
+        assert_eq!(json["strength_off_pct"], -12);
     }
 }

@@ -46,6 +46,7 @@ pub struct AccelOffset {
     window_s: f64,
     bins: [Option<Vector3<f64>>; BINS],
     offset: Vector3<f64>,
+    still_error_g: Option<f64>,
 }
 
 impl Default for AccelOffset {
@@ -55,6 +56,7 @@ impl Default for AccelOffset {
             window_s: 0.0,
             bins: [None; BINS],
             offset: Vector3::zeros(),
+            still_error_g: None,
         }
     }
 }
@@ -90,6 +92,13 @@ impl AccelOffset {
     /// The current estimate, g, in the sensor's axes: subtract it from the readings.
     pub fn offset_g(&self) -> Vector3<f64> {
         self.offset
+    }
+
+    /// How far the latest still window's strength, with the estimate taken off, was from 1 g,
+    /// g; `None` before one. Beyond a few hundredths the offset is larger than the estimate can
+    /// take ([`MAX_OFFSET_G`]): the glove was far from level when it was switched on.
+    pub fn still_strength_error_g(&self) -> Option<f64> {
+        self.still_error_g
     }
 
     /// Still poses seen, in distinct directions.
@@ -134,14 +143,17 @@ impl AccelOffset {
             .fold(0.0, f64::max);
         self.window.clear();
         self.window_s = 0.0;
-        if spread > STILL_SPREAD_G || (mean.norm() - 1.0).abs() > MAX_OFFSET_G {
+        if spread > STILL_SPREAD_G {
             return;
         }
-        self.bins[bin_of(&mean)] = Some(mean);
-        let fit = self.fit();
-        if fit.iter().all(|x| x.is_finite()) && fit.norm() <= MAX_OFFSET_G {
-            self.offset = fit;
+        if (mean.norm() - 1.0).abs() <= MAX_OFFSET_G {
+            self.bins[bin_of(&mean)] = Some(mean);
+            let fit = self.fit();
+            if fit.iter().all(|x| x.is_finite()) && fit.norm() <= MAX_OFFSET_G {
+                self.offset = fit;
+            }
         }
+        self.still_error_g = Some((mean - self.offset).norm() - 1.0);
     }
 
     /// Gauss–Newton on `Σ (|m − b| − 1)² / σ² + |b|² / σ_b²` over the bins, from zero.
@@ -291,10 +303,16 @@ mod tests {
             let shake = if k % 2 == 0 { 0.1 } else { -0.1 };
             est.push(&Vector3::new(shake, 0.0, 1.0), &Vector3::zeros(), DT, 0);
         }
+        assert_eq!(est.still_strength_error_g(), None);
+        // (A turn first: the shaking's last samples would start the next window.)
+        est.push(&Vector3::z(), &Vector3::new(20.0, 0.0, 0.0), DT, 0);
         for _ in 0..=WINDOW {
             est.push(&Vector3::new(0.0, 0.0, 1.3), &Vector3::zeros(), DT, 0);
         }
         assert_eq!(est.directions(), 0);
+        // Not taken, but said: the glove was far from level at power-on.
+        let e = est.still_strength_error_g().unwrap();
+        assert!((e - 0.3).abs() < 1e-9, "{e}");
         assert_eq!(est.offset_g(), Vector3::zeros());
         for _ in 0..=WINDOW {
             est.push(&Vector3::new(f64::NAN, 0.0, 1.0), &Vector3::zeros(), DT, 0);

@@ -739,6 +739,13 @@ impl ImuTracker {
         self.accel_offset.as_ref().map(AccelOffset::offset_g)
     }
 
+    /// [`AccelOffset::still_strength_error_g`] of the estimate; `None` when it is not estimated.
+    pub fn still_strength_error_g(&self) -> Option<f64> {
+        self.accel_offset
+            .as_ref()
+            .and_then(AccelOffset::still_strength_error_g)
+    }
+
     /// Starts over: the next sample initialises the filter; counters, the magnetometer
     /// reference and the accelerometer offset are cleared.
     pub fn reset(&mut self) {

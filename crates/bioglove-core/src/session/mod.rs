@@ -93,7 +93,8 @@ pub use quality::QualityMarks;
 pub use record::{EvaluationRecord, FinishedEvaluation, Methodology};
 pub use setup::{EvaluationSetup, Movement, Targets};
 pub use view::{
-    LiveView, Maxima, Pair, PairMode, PairView, RigidityView, SessionStats, SideView, Warning,
+    GRAVITY_WARNING_G, LiveView, Maxima, Pair, PairMode, PairView, RigidityView, SessionStats,
+    SideView, Warning,
 };
 
 /// How long (seconds of receive time) a frame loss keeps its warning raised.
@@ -691,6 +692,16 @@ impl EvaluationSession {
         for imu in ImuId::BOTH {
             if recent(self.last_mag_rejection_t_s[imu.index()]) {
                 out.push(Warning::MagneticDisturbance { imu });
+            }
+        }
+        for imu in ImuId::BOTH {
+            if let Some(e) = self.trackers[imu.index()].still_strength_error_g()
+                && e.abs() > GRAVITY_WARNING_G
+            {
+                out.push(Warning::AccelerometerOffset {
+                    imu,
+                    strength_off_pct: (100.0 * e).round() as i64,
+                });
             }
         }
         if self.stats.rejected_samples > 0 {

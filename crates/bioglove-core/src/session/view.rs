@@ -171,6 +171,9 @@ pub struct LiveView {
     pub rigidity: RigidityView,
 }
 
+/// Least difference of a still IMU's gravity from 1 g for [`Warning::AccelerometerOffset`], g.
+pub const GRAVITY_WARNING_G: f64 = 0.05;
+
 /// A condition the clinician should know about now.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "warning", rename_all = "snake_case")]
@@ -205,6 +208,16 @@ pub enum Warning {
     /// ([`super::EvaluationSession::relative_heading_trusted`]); flexion and deviation may be
     /// off until then. Flexing and deviating the wrist lets the constraint find it.
     RelativeHeadingUnconfirmed,
+    /// An IMU held still reads gravity more than [`GRAVITY_WARNING_G`] off 1 g once the offset
+    /// the session estimates is taken off ([`crate::fusion::accel_offset`]): the glove was far
+    /// from level when it was switched on (its at-rest calibration took the tilt for an offset),
+    /// and that IMU's tilt is off by as much. Switching it on again lying flat cures it.
+    AccelerometerOffset {
+        /// Which IMU.
+        imu: ImuId,
+        /// The strength's difference from 1 g, percent.
+        strength_off_pct: i64,
+    },
     /// Samples with NaN or infinite values were refused.
     SamplesRejected {
         /// Samples refused since the start.
