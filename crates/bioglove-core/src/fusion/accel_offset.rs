@@ -17,7 +17,9 @@
 //! scale and cross-axis errors that change the strength too, [`NORM_SIGMA_G`]). One pose sees only
 //! the part along gravity, which changes nothing there; poses in other directions then show the
 //! parts that tilt the estimate. A fit beyond [`MAX_OFFSET_G`] is not an offset of this kind and
-//! is not applied.
+//! is not applied. What the estimate leaves of the latest still window's strength
+//! ([`AccelOffset::still_strength_error_g`]) is the session's cue for a glove switched on far
+//! from level ([`crate::session::Warning::AccelerometerOffset`]).
 
 use nalgebra::{Matrix3, Vector3};
 
