@@ -161,29 +161,35 @@ fn planted_truth(dir: &Scratch, stream: &Path, filter: &str) -> PathBuf {
     truth
 }
 
+/// Simulates `scenario`, plants the truth `planted` estimates on it ([`planted_truth`]) and runs
+/// `tune` on the two with `grid` (the filter and its gain ranges), no offset removed and 1 s
+/// trimmed: the summary JSON and the output folder (in `dir`).
+fn tune_planted(
+    dir: &Scratch,
+    scenario: &str,
+    seed: u64,
+    planted: &str,
+    grid: &[&str],
+) -> (Value, PathBuf) {
+    let (stream, _) = simulate(dir, scenario, seed);
+    let truth = planted_truth(dir, &stream, planted);
+    let out_dir = dir.path("study");
+    let mut extra = grid.to_vec();
+    extra.extend(["--offset", "none", "--trim-s", "1", "--json"]);
+    let out = run(&tune_args(s(&stream), s(&truth), s(&out_dir), &extra));
+    (json(&out), out_dir)
+}
+
 #[test]
 fn tune_finds_a_planted_madgwick_optimum_and_writes_its_files() {
     let dir = Scratch::new("tune-madgwick");
-    let (stream, _) = simulate(&dir, "flexion_palm_down", 11);
-    let truth = planted_truth(&dir, &stream, "madgwick:0.25");
-    let out_dir = dir.path("study");
-    let out = run(&tune_args(
-        s(&stream),
-        s(&truth),
-        s(&out_dir),
-        &[
-            "--filter",
-            "madgwick",
-            "--beta",
-            "0:0.5:0.05",
-            "--offset",
-            "none",
-            "--trim-s",
-            "1",
-            "--json",
-        ],
-    ));
-    let summary = json(&out);
+    let (summary, out_dir) = tune_planted(
+        &dir,
+        "flexion_palm_down",
+        11,
+        "madgwick:0.25",
+        &["--filter", "madgwick", "--beta", "0:0.5:0.05"],
+    );
     let m = &summary["madgwick"];
     assert_eq!(m["points"], 11);
     assert_eq!(m["global"]["beta"].as_f64(), Some(0.25), "{m}");
@@ -240,13 +246,11 @@ fn tune_finds_a_planted_madgwick_optimum_and_writes_its_files() {
 #[test]
 fn tune_finds_a_planted_mahony_optimum() {
     let dir = Scratch::new("tune-mahony");
-    let (stream, _) = simulate(&dir, "radial_raised", 12);
-    let truth = planted_truth(&dir, &stream, "mahony:1.5:0.2");
-    let out_dir = dir.path("study");
-    let out = run(&tune_args(
-        s(&stream),
-        s(&truth),
-        s(&out_dir),
+    let (summary, out_dir) = tune_planted(
+        &dir,
+        "radial_raised",
+        12,
+        "mahony:1.5:0.2",
         &[
             "--filter",
             "mahony",
@@ -254,16 +258,11 @@ fn tune_finds_a_planted_mahony_optimum() {
             "0:3:0.5",
             "--ki",
             "0:0.4:0.1",
-            "--offset",
-            "none",
-            "--trim-s",
-            "1",
             "--threads",
             "2",
-            "--json",
         ],
-    ));
-    let m = &json(&out)["mahony"];
+    );
+    let m = &summary["mahony"];
     assert_eq!(m["points"], 35);
     assert_eq!(m["global"]["kp"].as_f64(), Some(1.5), "{m}");
     assert_eq!(m["global"]["ki"].as_f64(), Some(0.2), "{m}");
@@ -273,14 +272,12 @@ fn tune_finds_a_planted_mahony_optimum() {
 #[test]
 fn tune_finds_a_planted_vqf_optimum() {
     let dir = Scratch::new("tune-vqf");
-    let (stream, _) = simulate(&dir, "flexion_thumb_up", 13);
     // The default's step model with other gains: the planted optimum is off the default.
-    let truth = planted_truth(&dir, &stream, "vqf:tau_acc=1.5:tau_mag=6:lag=0.5:coning=1");
-    let out_dir = dir.path("study");
-    let out = run(&tune_args(
-        s(&stream),
-        s(&truth),
-        s(&out_dir),
+    let (summary, out_dir) = tune_planted(
+        &dir,
+        "flexion_thumb_up",
+        13,
+        "vqf:tau_acc=1.5:tau_mag=6:lag=0.5:coning=1",
         &[
             "--filter",
             "vqf",
@@ -288,14 +285,8 @@ fn tune_finds_a_planted_vqf_optimum() {
             "0.5:3:0.5",
             "--tau-mag",
             "3:9:3",
-            "--offset",
-            "none",
-            "--trim-s",
-            "1",
-            "--json",
         ],
-    ));
-    let summary = json(&out);
+    );
     assert!(summary.get("madgwick").is_none() && summary.get("mahony").is_none());
     let v = &summary["vqf"];
     assert_eq!(v["points"], 18);

@@ -7,8 +7,8 @@
 use crate::chrome::{Browser, assert_accessible, shot, sign_in, sign_in_at};
 use crate::common::*;
 use crate::evaluation_page::{
-    click_button, js, open_finish_dialog, open_page, server_evaluations, server_raw_log_records,
-    start, wait_for, wait_on_server,
+    click_button, click_sign_out, js, open_finish_dialog, open_page, server_evaluations,
+    server_raw_log_records, start, wait_for, wait_on_server,
 };
 use crate::evaluation_sign_in_again::signed_in_hours_ago;
 use crate::on_both_engines;
@@ -34,27 +34,7 @@ async fn record(c: &Client, patient: &str) -> u64 {
 /// Signs out from the account bar; `unsent` is how many evaluations the sign-out must warn about
 /// (0: it must not ask). The warning is accepted.
 async fn sign_out(c: &Client, unsent: usize) {
-    c.find(Locator::Css("form[action='/sign-out'] button"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
-    // The question needs the outbox read first: on a loaded machine that can take a while.
-    // While it is expected, only the prompt is asked for: any other command would make
-    // chromedriver dismiss a prompt that opened just before it (which cancels the sign-out).
-    let mut alert = None;
-    for _ in 0..150 {
-        if let Ok(text) = c.get_alert_text().await {
-            alert = Some(text);
-            break;
-        }
-        if unsent == 0 && c.find(Locator::Id("username")).await.is_ok() {
-            break;
-        }
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
-    match (unsent, alert) {
+    match (unsent, click_sign_out(c, unsent > 0).await) {
         (0, None) => {}
         (0, Some(text)) => panic!("signing out with nothing unsent asked: {text}"),
         (n, Some(text)) => {
@@ -119,6 +99,25 @@ async fn sent_once_by(api: &mut TestClient, patient: &str, user: &str, frames: u
     );
 }
 
+/// a1's page (the current window) says that the browser is signed in as someone else and keeps
+/// `patient`'s evaluation alone in its outbox; a second later none of it has reached the server.
+/// Returns the outbox's items.
+async fn kept_for_a1_and_not_sent(c: &Client, api: &mut TestClient, patient: &str) -> Vec<String> {
+    let text = other_user_notice(c).await;
+    assert!(text.contains("signed in as someone else"), "{text}");
+    let kept = outbox_items(c).await;
+    assert!(
+        kept.len() == 1 && kept[0].contains(patient),
+        "still kept for a1: {kept:?}"
+    );
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    assert!(
+        server_evaluations(api, patient).await.is_empty(),
+        "nothing sent as a2"
+    );
+    kept
+}
+
 async fn the_outbox_stays_with_its_user(app: &TestApp) {
     let Some(browser) = Browser::start().await else {
         return;
@@ -161,20 +160,9 @@ async fn the_outbox_stays_with_its_user(app: &TestApp) {
         "no resume offered to a2"
     );
     c.switch_to_window(first.clone()).await.unwrap();
-    let text = other_user_notice(&c).await;
-    assert!(text.contains("signed in as someone else"), "{text}");
-    let kept = outbox_items(&c).await;
-    assert!(
-        kept.len() == 1 && kept[0].contains("E2E-031"),
-        "still kept for a1: {kept:?}"
-    );
+    kept_for_a1_and_not_sent(&c, &mut api, "E2E-031").await;
     assert_accessible(&c, "evaluation page, someone else signed in").await;
     shot(&c, "eval-outbox-other-user").await;
-    tokio::time::sleep(Duration::from_secs(1)).await;
-    assert!(
-        server_evaluations(&mut api, "E2E-031").await.is_empty(),
-        "nothing sent as a2"
-    );
 
     // a2 signs out (nothing of theirs unsent: no question) and a1 signs in: sent, as a1's.
     c.switch_to_window(tab.handle.clone()).await.unwrap();
@@ -201,17 +189,10 @@ async fn the_outbox_stays_with_its_user(app: &TestApp) {
     sign_in(&c, "a2").await;
     c.switch_to_window(first.clone()).await.unwrap();
     click_button(&c, "Save & finish").await;
-    let text = other_user_notice(&c).await;
-    assert!(text.contains("signed in as someone else"), "{text}");
-    let kept = outbox_items(&c).await;
+    let kept = kept_for_a1_and_not_sent(&c, &mut api, "E2E-032").await;
     assert!(
-        kept.len() == 1 && kept[0].contains("E2E-032") && kept[0].contains("someone else"),
-        "kept for a1, saying why: {kept:?}"
-    );
-    tokio::time::sleep(Duration::from_secs(1)).await;
-    assert!(
-        server_evaluations(&mut api, "E2E-032").await.is_empty(),
-        "nothing sent as a2"
+        kept[0].contains("someone else"),
+        "kept, saying why: {kept:?}"
     );
     c.switch_to_window(tab.handle.clone()).await.unwrap();
     sign_out(&c, 0).await;

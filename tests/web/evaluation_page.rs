@@ -237,6 +237,30 @@ pub async fn dialog_values(c: &Client) -> serde_json::Map<String, Value> {
 }
 
 /// The signed-in API client's view of the evaluations of `patient`.
+/// Presses the account bar's "Sign out" and returns the question the page asks first, if any
+/// (left open for the caller to accept or dismiss); waits up to 15 s for it, or with
+/// `expect_question` false only until the sign-in form shows. The question needs the outbox read
+/// first, which on a loaded machine can take a while; meanwhile only the prompt is asked for,
+/// as any other command would make chromedriver dismiss a prompt that opened just before it.
+pub async fn click_sign_out(c: &Client, expect_question: bool) -> Option<String> {
+    c.find(Locator::Css("form[action='/sign-out'] button"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    for _ in 0..150 {
+        if let Ok(text) = c.get_alert_text().await {
+            return Some(text);
+        }
+        if !expect_question && c.find(Locator::Id("username")).await.is_ok() {
+            return None;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    None
+}
+
 pub async fn server_evaluations(api: &mut TestClient, patient: &str) -> Vec<Value> {
     let r = api
         .get(&format!(
@@ -526,21 +550,9 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
         "the page saw a real offline event"
     );
     // Signing out now asks first; cancelling keeps the user signed in and the evaluation kept.
-    c.find(Locator::Css("form[action='/sign-out'] button"))
+    let alert = click_sign_out(&c, true)
         .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
-    let mut alert = None;
-    for _ in 0..50 {
-        if let Ok(text) = c.get_alert_text().await {
-            alert = Some(text);
-            break;
-        }
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
-    let alert = alert.expect("signing out with an unsent evaluation asks first");
+        .expect("signing out with an unsent evaluation asks first");
     assert!(
         alert.contains("1 evaluation has not reached the server"),
         "{alert}"
