@@ -86,6 +86,18 @@ pub enum Track {
         /// Label mixed into the seed, so each random track differs.
         label: String,
     },
+    /// One track, then another: `first` until `switch_s`, a minimum-jerk move over `move_s`
+    /// from where it ends to where `second` starts, then `second` timed from the move's end.
+    Then {
+        /// The track until `switch_s`.
+        first: Box<Track>,
+        /// When `first` ends, seconds.
+        switch_s: f64,
+        /// Duration of the move between the two, seconds.
+        move_s: f64,
+        /// The track after the move, its time 0 at `switch_s + move_s`.
+        second: Box<Track>,
+    },
 }
 
 fn min_jerk(x: f64) -> f64 {
@@ -163,6 +175,24 @@ impl Track {
                 offset + amplitude / 2.0 * (1.0 - phi.cos())
             }
             Track::Random { center, .. } => *center,
+            Track::Then {
+                first,
+                switch_s,
+                move_s,
+                second,
+            } => {
+                if t_s < *switch_s {
+                    return first.value(t_s);
+                }
+                let from = first.value(*switch_s);
+                let to = second.value(0.0);
+                let tau = t_s - switch_s;
+                if tau < *move_s {
+                    from + (to - from) * min_jerk(tau / move_s)
+                } else {
+                    second.value(tau - move_s)
+                }
+            }
         }
     }
 
@@ -188,6 +218,21 @@ impl Track {
             Track::Cyclic {
                 start_s, amplitude, ..
             } => t_s <= *start_s || *amplitude == 0.0,
+            Track::Then {
+                first,
+                switch_s,
+                move_s,
+                second,
+            } => {
+                let tau = t_s - switch_s;
+                if tau < 0.0 {
+                    first.is_static(t_s)
+                } else if tau < *move_s {
+                    first.value(*switch_s) == second.value(0.0)
+                } else {
+                    second.is_static(tau - move_s)
+                }
+            }
         }
     }
 
@@ -221,6 +266,17 @@ impl Track {
                     terms,
                 }
             }
+            Track::Then {
+                first,
+                switch_s,
+                move_s,
+                second,
+            } => Track::Then {
+                first: Box::new(first.resolve(seed)),
+                switch_s: *switch_s,
+                move_s: *move_s,
+                second: Box::new(second.resolve(seed)),
+            },
             other => other.clone(),
         }
     }
@@ -759,6 +815,11 @@ pub const CALIBRATION_FLEXION_END_S: f64 = bioglove_core::wrist::mounting::FLEXI
 /// Duration of the calibration procedure, seconds.
 pub const CALIBRATION_DURATION_S: f64 = bioglove_core::wrist::mounting::DURATION_S;
 
+/// Stillness before the procedure in [`Scenario::after_mounting_calibration`], seconds.
+pub const CALIBRATION_LEAD_S: f64 = 2.0;
+/// The move from the procedure's end into the next scenario's first pose, seconds.
+pub const CALIBRATION_MOVE_S: f64 = 3.0;
+
 /// Keys going `base → +a → −a → +a → −a → base` between `start_s` and `end_s`.
 fn swing_keys(start_s: f64, end_s: f64, amplitude: f64) -> Track {
     let step = (end_s - start_s) / 8.0;
@@ -792,6 +853,56 @@ impl Scenario {
             disturbances: Vec::new(),
             rigidity: None,
         }
+    }
+
+    /// This scenario recorded right after the mounting calibration procedure, as a clinician
+    /// runs them in one session: [`CALIBRATION_LEAD_S`] still thumb-up (the procedure is
+    /// started at its end), the procedure, a [`CALIBRATION_MOVE_S`] move into this scenario's
+    /// first pose, then this scenario, which starts [`Scenario::after_calibration_offset_s`]
+    /// into the result. The scenario's own disturbances move with it.
+    pub fn after_mounting_calibration(&self) -> Scenario {
+        let calibration = Scenario::mounting_calibration();
+        let lead = CALIBRATION_LEAD_S;
+        let offset = Self::after_calibration_offset_s();
+        let join = |procedure: &Track, scenario: &Track| Track::Then {
+            first: Box::new(Track::Then {
+                first: Box::new(Track::Constant(procedure.value(0.0))),
+                switch_s: lead,
+                move_s: 0.0,
+                second: Box::new(procedure.clone()),
+            }),
+            switch_s: lead + CALIBRATION_DURATION_S,
+            move_s: CALIBRATION_MOVE_S,
+            second: Box::new(scenario.clone()),
+        };
+        let (c, m) = (&calibration.motion, &self.motion);
+        let motion = Motion {
+            heading_deg: join(&c.heading_deg, &m.heading_deg),
+            elevation_deg: join(&c.elevation_deg, &m.elevation_deg),
+            pronation_deg: join(&c.pronation_deg, &m.pronation_deg),
+            flexion_deg: join(&c.flexion_deg, &m.flexion_deg),
+            deviation_deg: join(&c.deviation_deg, &m.deviation_deg),
+        };
+        Scenario {
+            name: self.name.clone(),
+            description: format!("the mounting calibration, then {}", self.description),
+            duration_s: offset + self.duration_s,
+            motion,
+            disturbances: self
+                .disturbances
+                .iter()
+                .map(|d| MagneticDisturbance {
+                    start_s: d.start_s + offset,
+                    ..*d
+                })
+                .collect(),
+            rigidity: self.rigidity,
+        }
+    }
+
+    /// Where the scenario starts in [`Scenario::after_mounting_calibration`], seconds.
+    pub fn after_calibration_offset_s() -> f64 {
+        CALIBRATION_LEAD_S + CALIBRATION_DURATION_S + CALIBRATION_MOVE_S
     }
 
     /// The procedure begun `start_s` seconds in (still thumb-up until then), then, from 1 s
@@ -912,6 +1023,73 @@ mod tests {
             (mid - 15.0).abs() < 1e-9,
             "midpoint of a minimum-jerk move is half way: {mid}"
         );
+    }
+
+    #[test]
+    fn then_runs_one_track_moves_smoothly_and_runs_the_other_from_its_start() {
+        let t = Track::Then {
+            first: Box::new(Track::Constant(10.0)),
+            switch_s: 2.0,
+            move_s: 1.0,
+            second: Box::new(Track::Keys(vec![
+                Key {
+                    t_s: 0.0,
+                    value: 40.0,
+                },
+                Key {
+                    t_s: 2.0,
+                    value: 60.0,
+                },
+            ])),
+        };
+        assert_eq!(t.value(1.9), 10.0);
+        assert!(t.is_static(1.9));
+        assert!((t.value(2.5) - 25.0).abs() < 1e-9);
+        assert!(!t.is_static(2.5));
+        assert_eq!(t.value(3.0), 40.0);
+        assert!((t.value(4.0) - 50.0).abs() < 1e-9);
+        assert!(!t.is_static(4.0));
+        assert_eq!(t.value(9.0), 60.0);
+        assert!(t.is_static(9.0));
+    }
+
+    #[test]
+    fn a_scenario_after_the_calibration_starts_where_the_procedure_ends() {
+        let calibration = Scenario::mounting_calibration();
+        let original = Scenario::by_name("supination_raised").unwrap();
+        let after = original.after_mounting_calibration();
+        let offset = Scenario::after_calibration_offset_s();
+        assert!((after.duration_s - (offset + original.duration_s)).abs() < 1e-9);
+        let same = |a: Pose, b: Pose| {
+            [
+                (a.heading_deg, b.heading_deg),
+                (a.elevation_deg, b.elevation_deg),
+                (a.pronation_deg, b.pronation_deg),
+                (a.flexion_deg, b.flexion_deg),
+                (a.deviation_deg, b.deviation_deg),
+            ]
+            .iter()
+            .all(|(x, y)| (x - y).abs() < 1e-9)
+        };
+        // Still before the procedure, then the procedure on its own clock.
+        assert!(same(after.motion.pose(0.0), calibration.motion.pose(0.0)));
+        assert!(after.motion.is_static(CALIBRATION_LEAD_S - 0.1));
+        for t in [1.0, 4.0, 8.0, 12.0] {
+            let p = after.motion.pose(CALIBRATION_LEAD_S + t);
+            assert!(same(p, calibration.motion.pose(t)), "{t} s");
+        }
+        // Then the scenario on its own.
+        for t in [0.0, 3.0, 7.5, original.duration_s - 0.1] {
+            assert!(
+                same(after.motion.pose(offset + t), original.motion.pose(t)),
+                "{t} s"
+            );
+            assert_eq!(
+                after.motion.is_static(offset + t),
+                original.motion.is_static(t)
+            );
+        }
+        assert!(!after.motion.is_static(offset - CALIBRATION_MOVE_S / 2.0));
     }
 
     #[test]
