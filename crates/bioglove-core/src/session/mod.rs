@@ -862,10 +862,14 @@ impl EvaluationSession {
     }
 
     /// Uses a mounting calibration from now on (or the nominal mounts again with `None`). A
-    /// captured neutral belongs to the old mounts and is cleared.
+    /// captured neutral belongs to the old mounts and is cleared; the heading guard starts again
+    /// from the next pair.
     pub fn set_mounting_calibration(&mut self, calibration: Option<MountingCalibration>) {
         self.setup.mounting_calibration = calibration;
         self.anatomical.clear_neutral();
+        // What the heading guard learnt from the wrist's constraint was fitted in the old segment
+        // axes (a 15° misalignment pulls its relative heading by as much): it starts again.
+        self.heading_guard = RelativeHeadingGuard::new();
     }
 
     /// The raw log written so far.
