@@ -1,7 +1,7 @@
 //! The guided mounting calibration on the evaluation page, in headless Chromium with the real
 //! WebAssembly module: a fake `navigator.bluetooth` replays a simulated recording (each IMU
 //! turned 15° on its segment) of the procedure followed by flexion/extension, the procedure's
-//! motions starting when "Calibrate mounting" is pressed. The panel walks through its three
+//! motions starting when "Calibrate mounting" is pressed. The panel walks through its four
 //! steps, the finish dialog's maxima match the simulator's truth, the stored evaluation says
 //! `mounting_calibrated`, and its raw log replays natively to the same maxima, but to worse ones
 //! without the calibration's mark.
@@ -193,6 +193,12 @@ async fn the_page_calibrates_the_mounting(app: &TestApp) {
     wait_instruction(
         &c,
         "Move the hand side to side a few times, wrist straight",
+        10,
+    )
+    .await;
+    wait_instruction(
+        &c,
+        "Turn the palm down and up a few times, wrist straight",
         10,
     )
     .await;

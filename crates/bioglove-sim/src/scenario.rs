@@ -806,12 +806,14 @@ fn catalog() -> Vec<Scenario> {
 
 /// The mounting calibration procedure ([`bioglove_core::wrist::mounting`]): seconds
 /// [0, [`CALIBRATION_NEUTRAL_END_S`]) neutral thumb-up and still, then flexion/extension until
-/// [`CALIBRATION_FLEXION_END_S`], then radial/ulnar deviation until
-/// [`CALIBRATION_DURATION_S`].
+/// [`CALIBRATION_FLEXION_END_S`], radial/ulnar deviation until [`CALIBRATION_DEVIATION_END_S`],
+/// then pronation/supination until [`CALIBRATION_DURATION_S`].
 /// The core's timing, so the motions line up with the steps the core expects.
 pub const CALIBRATION_NEUTRAL_END_S: f64 = bioglove_core::wrist::mounting::NEUTRAL_END_S;
 /// End of the calibration's flexion/extension step, seconds.
 pub const CALIBRATION_FLEXION_END_S: f64 = bioglove_core::wrist::mounting::FLEXION_END_S;
+/// End of the calibration's deviation step, seconds.
+pub const CALIBRATION_DEVIATION_END_S: f64 = bioglove_core::wrist::mounting::DEVIATION_END_S;
 /// Duration of the calibration procedure, seconds.
 pub const CALIBRATION_DURATION_S: f64 = bioglove_core::wrist::mounting::DURATION_S;
 
@@ -839,15 +841,19 @@ fn swing_keys(start_s: f64, end_s: f64, amplitude: f64) -> Track {
 
 impl Scenario {
     /// The mounting calibration procedure, forearm horizontal and thumb-up (see
-    /// [`CALIBRATION_DURATION_S`]): neutral, then flexion/extension ±40°, then deviation ±20°.
+    /// [`CALIBRATION_DURATION_S`]): neutral, then flexion/extension ±40°, deviation ±20° and
+    /// pronation/supination ±60°.
     pub fn mounting_calibration() -> Scenario {
         let thumb_up = PRON_POSTURES[0];
         let mut motion = motion_with(&thumb_up, Dof::Flexion, Track::Constant(0.0));
         motion.flexion_deg = swing_keys(CALIBRATION_NEUTRAL_END_S, CALIBRATION_FLEXION_END_S, 40.0);
-        motion.deviation_deg = swing_keys(CALIBRATION_FLEXION_END_S, CALIBRATION_DURATION_S, 20.0);
+        motion.deviation_deg =
+            swing_keys(CALIBRATION_FLEXION_END_S, CALIBRATION_DEVIATION_END_S, 20.0);
+        motion.pronation_deg =
+            swing_keys(CALIBRATION_DEVIATION_END_S, CALIBRATION_DURATION_S, 60.0);
         Scenario {
             name: "mounting_calibration".into(),
-            description: "the mounting calibration: 3 s neutral thumb-up, 6 s flexion/extension ±40°, 6 s deviation ±20°".into(),
+            description: "the mounting calibration: 3 s neutral thumb-up, 5 s flexion/extension ±40°, 5 s deviation ±20°, 5 s pronation/supination ±60°".into(),
             duration_s: CALIBRATION_DURATION_S,
             motion,
             disturbances: Vec::new(),
@@ -936,7 +942,12 @@ impl Scenario {
             });
         }
         motion.flexion_deg = Track::Keys(flexion);
-        motion.deviation_deg = swing_keys(start_s + CALIBRATION_FLEXION_END_S, end, 20.0);
+        motion.deviation_deg = swing_keys(
+            start_s + CALIBRATION_FLEXION_END_S,
+            start_s + CALIBRATION_DEVIATION_END_S,
+            20.0,
+        );
+        motion.pronation_deg = swing_keys(start_s + CALIBRATION_DEVIATION_END_S, end, 60.0);
         Scenario {
             name: "mounting_calibration_then_flexion".into(),
             description: format!(

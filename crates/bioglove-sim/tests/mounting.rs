@@ -3,7 +3,7 @@
 
 use bioglove_core::protocol::{Decoder, Event};
 use bioglove_core::session::{EvaluationSession, EvaluationSetup, Maxima, MountingProcedure};
-use bioglove_core::wrist::{CalibrationPhase, MountingError, nominal_mount};
+use bioglove_core::wrist::{CalibrationPhase, MountingError, mounting, nominal_mount};
 use bioglove_core::{ImuId, Limb, Placement};
 use bioglove_sim::kinematics::{misalignment, random_misalignment};
 use bioglove_sim::{Motion, Pose, Scenario, SensorModel, SimConfig, Simulation, simulate};
@@ -225,7 +225,11 @@ fn the_procedure_reports_its_steps_while_it_runs() {
             if phases.last() != Some(&p.phase) {
                 phases.push(p.phase);
             }
-            assert!(p.phase_left_s >= 0.0 && p.left_s <= 15.0 && (0.0..=1.0).contains(&p.done));
+            assert!(
+                p.phase_left_s >= 0.0
+                    && p.left_s <= mounting::DURATION_S
+                    && (0.0..=1.0).contains(&p.done)
+            );
         }
     }
     assert_eq!(
@@ -233,7 +237,8 @@ fn the_procedure_reports_its_steps_while_it_runs() {
         [
             CalibrationPhase::Neutral,
             CalibrationPhase::FlexionExtension,
-            CalibrationPhase::Deviation
+            CalibrationPhase::Deviation,
+            CalibrationPhase::Pronation
         ]
     );
 }

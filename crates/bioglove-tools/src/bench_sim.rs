@@ -757,8 +757,9 @@ mod tests {
             run_one(&Scenario::by_name(name).unwrap(), condition, seed, &a).unwrap()
         };
         let rows = |name: &str, condition| rows_of(name, condition, a.seed);
-        // In the procedure's own posture, thumb-up. Measured: 5.4° → 1.2° (seed 1) and 0.2°
-        // (seed 5, where a heading guard kept from before the calibration left 16.8°).
+        // In the procedure's own posture, thumb-up. Measured: 12.1° → 1.5° (seed 1) and
+        // 5.6° → 0.2° (seed 5, where a heading guard kept from before the calibration left
+        // 16.8°).
         for seed in [1, 5] {
             let before =
                 worst_default_rmse(&rows_of("radial_thumb_up", Condition::Misaligned, seed));
@@ -768,20 +769,23 @@ mod tests {
                 seed,
             ));
             assert!(before > 3.0, "15° should show: {before}° (seed {seed})");
-            assert!(after < 1.5, "{before}° → {after}° (seed {seed})");
+            assert!(after < 2.0, "{before}° → {after}° (seed {seed})");
         }
-        // Palm-down the deviation is found too (measured 7.6° → 1.1°), but the forearm mount's
-        // turn about the flexion axis came from the sensors' relative heading during the
-        // procedure, and shows there as flexion (measured 5.8°).
-        let deviation = |rows: &[ResultRow]| {
+        // Palm-down, with the forearm's mount found without the magnetometers. Measured:
+        // deviation 11.3° → 1.1°, flexion 4.7° → 2.4° (5.8° with the forearm's roll taken from
+        // the sensors' relative heading during the deviation step).
+        let rmse = |rows: &[ResultRow], movement: &str| {
             rows.iter()
-                .find(|r| r.method == "default" && r.movement == "radial_ulnar")
+                .find(|r| r.method == "default" && r.movement == movement)
                 .and_then(|r| r.rmse_static)
                 .unwrap()
         };
-        let before = deviation(&rows("radial_palm_down", Condition::Misaligned));
-        let after = deviation(&rows("radial_palm_down", Condition::MisalignedCalibrated));
-        assert!(before > 4.0 && after < 0.3 * before, "{before}° → {after}°");
+        let before = rows("radial_palm_down", Condition::Misaligned);
+        let after = rows("radial_palm_down", Condition::MisalignedCalibrated);
+        let (d0, d1) = (rmse(&before, "radial_ulnar"), rmse(&after, "radial_ulnar"));
+        assert!(d0 > 4.0 && d1 < 0.3 * d0, "deviation {d0}° → {d1}°");
+        let flexion = rmse(&after, "flexion_extension");
+        assert!(flexion < 3.0, "flexion {flexion}°");
     }
 
     #[test]

@@ -6,10 +6,12 @@
 //! 1. [`CalibrationPhase::Neutral`]: forearm thumb-up, wrist straight, still (about 2 s). It
 //!    checks that the glove is still and gives each sensor's "up" in that pose.
 //! 2. [`CalibrationPhase::FlexionExtension`]: a few flexion/extension movements with the
-//!    forearm still and no deviation (about 6 s). The wrist then works as a hinge about the
+//!    forearm still and no deviation (about 5 s). The wrist then works as a hinge about the
 //!    forearm's x axis, which is also the hand's x.
 //! 3. [`CalibrationPhase::Deviation`]: a few radial/ulnar movements with the wrist straight in
-//!    flexion (about 6 s): a hinge about the hand's z, which is the forearm's z at zero flexion.
+//!    flexion (about 5 s): a hinge about the hand's z, which is the forearm's z at zero flexion.
+//! 4. [`CalibrationPhase::Pronation`]: the palm turned down and up a few times, wrist straight
+//!    (about 5 s): the forearm turns about its own long axis, y.
 //!
 //! # The estimate
 //!
@@ -21,8 +23,18 @@
 //! own gyro alone would not show the axis, as a gyro-only hinge fit such as T. Seel, T. Schauer,
 //! J. Raisch, "Joint axis and position estimation from inertial measurement data by exploiting
 //! kinematic constraints", IEEE MSC 2012, needs). Each axis's sign is the one nearer the nominal
-//! mount's. The flexion axis is kept as
-//! measured (x); the deviation axis is made perpendicular to it (z); y = z × x.
+//! mount's. For the hand, the flexion axis is kept as measured (x); the deviation axis is made
+//! perpendicular to it (z); y = z × x.
+//!
+//! The forearm's deviation axis is not used: the forearm stays still thumb-up, so in its axes the
+//! deviation rate is the hand's turned by the sensors' relative orientation, whose heading comes
+//! from the two magnetometers. Their residues (a few degrees of relative heading after the
+//! glove's `cal`) would turn the forearm's mount about its flexion axis, which cancels thumb-up
+//! but reads as flexion palm-down and, amplified, as pronation with the forearm raised
+//! (`bioglove bench sim`, `misaligned_calibrated`: up to 8° of mount and 44° of pronation). The
+//! forearm's flexion axis is vertical thumb-up, which that heading cannot turn; its long axis is
+//! the principal direction of its own gyro's rate in the pronation step. So the forearm keeps its
+//! measured x, y is made perpendicular to it, z = x × y: no magnetometer in either mount.
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -41,6 +53,8 @@ pub enum CalibrationPhase {
     FlexionExtension,
     /// Radial/ulnar deviation movements, wrist straight in flexion.
     Deviation,
+    /// The palm turned down and up, wrist straight.
+    Pronation,
 }
 
 /// Each IMU's mount on its segment, `q_sensor = q_segment ⊗ q_mount`, as the calibration found it.
@@ -95,6 +109,7 @@ impl std::fmt::Display for CalibrationPhase {
             CalibrationPhase::Neutral => "neutral",
             CalibrationPhase::FlexionExtension => "flexion/extension",
             CalibrationPhase::Deviation => "deviation",
+            CalibrationPhase::Pronation => "pronation/supination",
         })
     }
 }
@@ -136,9 +151,11 @@ pub const MAX_FROM_NOMINAL_DEG: f64 = 45.0;
 /// End of the procedure's neutral step, seconds from its start.
 pub const NEUTRAL_END_S: f64 = 3.0;
 /// End of the flexion/extension step, seconds from the start.
-pub const FLEXION_END_S: f64 = 9.0;
-/// End of the deviation step and of the procedure, seconds from the start.
-pub const DURATION_S: f64 = 15.0;
+pub const FLEXION_END_S: f64 = 8.0;
+/// End of the deviation step, seconds from the start.
+pub const DEVIATION_END_S: f64 = 13.0;
+/// End of the pronation/supination step and of the procedure, seconds from the start.
+pub const DURATION_S: f64 = 18.0;
 /// Samples this close to a step's start or end are left out: the user is still changing
 /// movement (and reacting to the instruction).
 pub const PHASE_MARGIN_S: f64 = 0.3;
@@ -151,8 +168,10 @@ pub fn phase_at(elapsed_s: f64) -> Option<CalibrationPhase> {
         Some(CalibrationPhase::Neutral)
     } else if elapsed_s < FLEXION_END_S {
         Some(CalibrationPhase::FlexionExtension)
-    } else {
+    } else if elapsed_s < DEVIATION_END_S {
         Some(CalibrationPhase::Deviation)
+    } else {
+        Some(CalibrationPhase::Pronation)
     }
 }
 
@@ -161,7 +180,8 @@ pub fn phase_span(phase: CalibrationPhase) -> (f64, f64) {
     match phase {
         CalibrationPhase::Neutral => (0.0, NEUTRAL_END_S),
         CalibrationPhase::FlexionExtension => (NEUTRAL_END_S, FLEXION_END_S),
-        CalibrationPhase::Deviation => (FLEXION_END_S, DURATION_S),
+        CalibrationPhase::Deviation => (FLEXION_END_S, DEVIATION_END_S),
+        CalibrationPhase::Pronation => (DEVIATION_END_S, DURATION_S),
     }
 }
 
@@ -231,7 +251,7 @@ impl GuidedMounting {
     /// Where it is at `t_s`.
     pub fn progress(&self, t_s: f64) -> GuidedProgress {
         let elapsed = (t_s - self.start_t_s).clamp(0.0, DURATION_S);
-        let phase = phase_at(elapsed).unwrap_or(CalibrationPhase::Deviation);
+        let phase = phase_at(elapsed).unwrap_or(CalibrationPhase::Pronation);
         GuidedProgress {
             phase,
             phase_left_s: phase_span(phase).1 - elapsed,
@@ -250,8 +270,9 @@ impl GuidedMounting {
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct MountingCalibrator {
     placement: Option<Placement>,
-    /// Per phase: the relative rate in the hand's and the arm's sensor axes, rad/s.
-    rates: [Vec<RatePair>; 3],
+    /// Per phase: the hand's rate relative to the forearm in the hand's and the arm's sensor
+    /// axes, rad/s; in the pronation step each sensor's own rate instead.
+    rates: [Vec<RatePair>; 4],
 }
 
 fn phase_index(phase: CalibrationPhase) -> usize {
@@ -259,6 +280,7 @@ fn phase_index(phase: CalibrationPhase) -> usize {
         CalibrationPhase::Neutral => 0,
         CalibrationPhase::FlexionExtension => 1,
         CalibrationPhase::Deviation => 2,
+        CalibrationPhase::Pronation => 3,
     }
 }
 
@@ -292,10 +314,14 @@ impl MountingCalibrator {
                 hand_gyro_dps.map(f64::to_radians),
                 arm_gyro_dps.map(f64::to_radians),
             );
-            // The hand's rate relative to the forearm, in each sensor's axes.
-            let in_arm = relative * h - a;
-            let in_hand = h - relative.inverse() * a;
-            self.rates[phase_index(phase)].push((in_hand, in_arm));
+            let pair = if phase == CalibrationPhase::Pronation {
+                // The forearm's own turn, magnetometer-free (see the module docs).
+                (h, a)
+            } else {
+                // The hand's rate relative to the forearm, in each sensor's axes.
+                (h - relative.inverse() * a, relative * h - a)
+            };
+            self.rates[phase_index(phase)].push(pair);
         }
     }
 
@@ -316,6 +342,7 @@ impl MountingCalibrator {
             CalibrationPhase::Neutral,
             CalibrationPhase::FlexionExtension,
             CalibrationPhase::Deviation,
+            CalibrationPhase::Pronation,
         ] {
             if self.samples(phase) < MIN_SAMPLES {
                 return Err(MountingError::TooFewSamples(phase));
@@ -341,7 +368,7 @@ impl MountingCalibrator {
             ],
             CalibrationPhase::FlexionExtension,
         )?;
-        let [z_hand, z_arm] = hinge_axes(
+        let [z_hand, _] = hinge_axes(
             &self.rates[2],
             [
                 nominal(ImuId::Hand, Vector3::z()),
@@ -349,8 +376,17 @@ impl MountingCalibrator {
             ],
             CalibrationPhase::Deviation,
         )?;
+        // Both sensors turn with the forearm; the hand's axis only checks the wrist stayed still.
+        let [_, y_arm] = hinge_axes(
+            &self.rates[3],
+            [
+                nominal(ImuId::Hand, Vector3::y()),
+                nominal(ImuId::Arm, Vector3::y()),
+            ],
+            CalibrationPhase::Pronation,
+        )?;
         let hand = mount_from_axes(x_hand, z_hand);
-        let arm = mount_from_axes(x_arm, z_arm);
+        let arm = mount_from_axes(x_arm, x_arm.cross(&y_arm));
         let calibration = MountingCalibration { hand, arm };
         for (imu, deg) in ImuId::BOTH
             .into_iter()
@@ -484,6 +520,13 @@ mod tests {
         record(calibrator, CalibrationPhase::Deviation, mounts, 6.0, |t| {
             WristAngles::new(0.0, 20.0 * (2.0 * t).sin(), 0.0)
         });
+        pronation(calibrator, mounts);
+    }
+
+    fn pronation(calibrator: &mut MountingCalibrator, mounts: [UnitQuaternion<f64>; 2]) {
+        record(calibrator, CalibrationPhase::Pronation, mounts, 5.0, |t| {
+            WristAngles::new(0.0, 0.0, 60.0 * (2.0 * t).sin())
+        });
     }
 
     #[test]
@@ -508,16 +551,17 @@ mod tests {
         let id = UnitQuaternion::identity();
         let mut g = GuidedMounting::new(Placement::Top, 100.0);
         let mut t = 99.0;
-        while t < 117.0 {
+        while t < 120.0 {
             g.push(t, Vector3::x(), Vector3::zeros(), &id, &id);
             t += 0.05;
         }
         let c = &g.calibrator;
-        // 3 s − 2 × 0.3 s, 6 s − 0.6 s, 6 s − 0.6 s, at 20 loops a second.
+        // 3 s − 2 × 0.3 s, then three times 5 s − 0.6 s, at 20 loops a second.
         for (phase, n) in [
             (CalibrationPhase::Neutral, 48),
-            (CalibrationPhase::FlexionExtension, 108),
-            (CalibrationPhase::Deviation, 108),
+            (CalibrationPhase::FlexionExtension, 88),
+            (CalibrationPhase::Deviation, 88),
+            (CalibrationPhase::Pronation, 88),
         ] {
             assert!(
                 c.samples(phase).abs_diff(n) <= 1,
@@ -525,10 +569,11 @@ mod tests {
                 c.samples(phase)
             );
         }
-        assert!(!g.is_over(114.9) && g.is_over(115.0));
+        assert!(!g.is_over(117.9) && g.is_over(118.0));
         let p = g.progress(104.0);
         assert_eq!(p.phase, CalibrationPhase::FlexionExtension);
-        assert!((p.phase_left_s - 5.0).abs() < 1e-9 && (p.left_s - 11.0).abs() < 1e-9);
+        assert!((p.phase_left_s - 4.0).abs() < 1e-9 && (p.left_s - 14.0).abs() < 1e-9);
+        assert_eq!(g.progress(115.0).phase, CalibrationPhase::Pronation);
         assert_eq!(g.progress(200.0).left_s, 0.0);
     }
 
@@ -554,6 +599,7 @@ mod tests {
         record(&mut c, CalibrationPhase::Deviation, [id, id], 6.0, |_| {
             WristAngles::default()
         });
+        pronation(&mut c, [id, id]);
         assert_eq!(
             c.estimate(),
             Err(MountingError::TooLittleMotion(CalibrationPhase::Deviation))
@@ -572,6 +618,11 @@ mod tests {
         record(&mut c, CalibrationPhase::Deviation, [id, id], 6.0, |t| {
             WristAngles::new(0.0, 20.0 * (2.0 * t).sin(), 0.0)
         });
+        assert_eq!(
+            c.estimate(),
+            Err(MountingError::TooFewSamples(CalibrationPhase::Pronation))
+        );
+        pronation(&mut c, [id, id]);
         assert_eq!(c.estimate(), Err(MountingError::NotStill));
     }
 }
