@@ -757,10 +757,10 @@ mod tests {
             run_one(&Scenario::by_name(name).unwrap(), condition, seed, &a).unwrap()
         };
         let rows = |name: &str, condition| rows_of(name, condition, a.seed);
-        // In the procedure's own posture, thumb-up. Measured: 12.1° → 1.5° (seed 1) and
-        // 5.6° → 0.2° (seed 5, where a heading guard kept from before the calibration left
-        // 16.8°).
-        for seed in [1, 5] {
+        // In the procedure's own posture, thumb-up. Measured: 12.1° → 0.3° (seed 1), 9.3° → 0.4°
+        // (seed 2: 10.9° of flexion without the field's bias from the neutral pose) and
+        // 5.6° → 0.3° (seed 5: 16.8° with a heading guard kept from before the calibration).
+        for seed in [1, 2, 5] {
             let before =
                 worst_default_rmse(&rows_of("radial_thumb_up", Condition::Misaligned, seed));
             let after = worst_default_rmse(&rows_of(
@@ -769,11 +769,12 @@ mod tests {
                 seed,
             ));
             assert!(before > 3.0, "15° should show: {before}° (seed {seed})");
-            assert!(after < 2.0, "{before}° → {after}° (seed {seed})");
+            assert!(after < 1.0, "{before}° → {after}° (seed {seed})");
         }
         // Palm-down, with the forearm's mount found without the magnetometers. Measured:
-        // deviation 11.3° → 1.1°, flexion 4.7° → 2.4° (5.8° with the forearm's roll taken from
-        // the sensors' relative heading during the deviation step).
+        // deviation 11.3° → 2.7° (1.1° without the neutral pose's field bias, which fits
+        // thumb-up), flexion 4.7° → 2.4° (5.8° with the forearm's roll taken from the sensors'
+        // relative heading during the deviation step).
         let rmse = |rows: &[ResultRow], movement: &str| {
             rows.iter()
                 .find(|r| r.method == "default" && r.movement == movement)

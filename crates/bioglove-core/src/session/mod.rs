@@ -77,9 +77,10 @@ use crate::rawlog::{
 use crate::rigidity::RigidityMeter;
 use crate::sample::{ImuId, ImuSample};
 use crate::wrist::{
-    AnatomicalEstimator, AnatomicalOutput, AngleMethod, FieldPair, GuidedMounting, GuidedProgress,
-    HeadingSource, Mounting, MountingCalibration, MountingError, NeutralReference,
-    RelativeHeadingGuard, Segments, ThesisOutput, WristAngles, WristError, thesis_angles,
+    AnatomicalEstimator, AnatomicalOutput, AngleMethod, CalibrationPhase, FieldPair,
+    GuidedMounting, GuidedProgress, HeadingSource, Mounting, MountingCalibration, MountingError,
+    NeutralHeading, NeutralReference, RelativeHeadingGuard, Segments, ThesisOutput, WristAngles,
+    WristError, thesis_angles,
 };
 
 mod quality;
@@ -209,6 +210,8 @@ pub struct EvaluationSession {
     rejection_run_start_t_s: [Option<f64>; 2],
     /// The guided mounting calibration while it runs.
     guided_mounting: Option<GuidedMounting>,
+    /// Its neutral pose's pairs, for the field's relative-heading bias.
+    neutral_heading: NeutralHeading,
     /// The last one's outcome (or progress, while it runs).
     mounting_procedure: Option<MountingProcedure>,
 }
@@ -324,6 +327,7 @@ impl EvaluationSession {
             heading_guard: RelativeHeadingGuard::new(),
             rejection_run_start_t_s: [None; 2],
             guided_mounting: None,
+            neutral_heading: NeutralHeading::new(),
             mounting_procedure: None,
             setup,
         })
@@ -475,6 +479,14 @@ impl EvaluationSession {
                     }
                     _ => None,
                 };
+                let in_neutral = self
+                    .guided_mounting
+                    .as_ref()
+                    .is_some_and(|g| g.step_at(arm.sample.t_s) == Some(CalibrationPhase::Neutral));
+                if in_neutral {
+                    self.neutral_heading
+                        .push(&hand.orientation, &arm.orientation, (h, a), field);
+                }
                 let out = self.heading_guard.update(&segments, (h, a), field, dt);
                 if out.held {
                     self.quality.guard_held_pairs += 1;
@@ -760,6 +772,7 @@ impl EvaluationSession {
         let guided = GuidedMounting::new(self.setup.placement, t_s);
         self.mounting_procedure = Some(MountingProcedure::Running(guided.progress(t_s)));
         self.guided_mounting = Some(guided);
+        self.neutral_heading = NeutralHeading::new();
         Ok(())
     }
 
@@ -838,6 +851,10 @@ impl EvaluationSession {
         let outcome = match guided.estimate() {
             Ok(calibration) => {
                 self.set_mounting_calibration(Some(calibration));
+                // The hand in line at the neutral pose shows the field's relative-heading bias.
+                if let Some(bias) = self.neutral_heading.field_bias_rad(&calibration) {
+                    self.heading_guard.set_field_bias_rad(bias);
+                }
                 for pair in Pair::ALL {
                     self.modes[pair.index()] = PairMode::Live;
                 }

@@ -60,7 +60,7 @@ use core::f64::consts::PI;
 use nalgebra::{Matrix3, UnitQuaternion, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::{Segments, wrap_rad};
+use super::{MountingCalibration, Segments, wrap_rad};
 use crate::fusion::{MagGate, MagObservation};
 
 /// Largest difference between the field's relative heading and the kept one still followed,
@@ -264,6 +264,86 @@ fn in_line(hand: &UnitQuaternion<f64>, arm: &UnitQuaternion<f64>) -> Option<f64>
     (horizontal(&h) && horizontal(&a)).then(|| wrap_rad(a.y.atan2(a.x) - h.y.atan2(h.x)))
 }
 
+/// Largest bias [`NeutralHeading`] accepts, degrees: the residues of the glove's `cal` give a
+/// few; more is a field disturbed at one IMU during the pose, or a pose that was not neutral.
+pub const MAX_FIELD_BIAS_DEG: f64 = 20.0;
+
+/// The field's relative heading against the wrist's kinematics at the mounting calibration's
+/// neutral pose. With the hand in line with the forearm the true relative heading is known
+/// ([`in_line`] of the 6D segments, once the mounts are); the two magnetometers' hard-iron
+/// residues put their relative heading a few degrees off it, which reads as flexion with the
+/// forearm thumb-up, where the constraint cannot see the heading. The mean difference over the
+/// pose is that bias ([`RelativeHeadingGuard::set_field_bias_rad`]). It is exact in that pose
+/// only (a residue's heading error changes as its sensor turns), where it matters most; the
+/// mounts stay free of the magnetometers ([`super::mounting`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct NeutralHeading {
+    samples: Vec<NeutralPair>,
+}
+
+/// One pair of the neutral pose: both sensors' orientations (hand, arm; 9D), the filters'
+/// heading offsets δ and the field's value of x.
+type NeutralPair = (UnitQuaternion<f64>, UnitQuaternion<f64>, (f64, f64), f64);
+
+impl NeutralHeading {
+    /// Fewest pairs for a bias.
+    pub const MIN_PAIRS: usize = 10;
+
+    /// No pairs yet.
+    pub fn new() -> Self {
+        NeutralHeading::default()
+    }
+
+    /// One pair of the neutral pose: both sensors' orientations (sensor → earth, 9D), the
+    /// filters' heading offsets (hand, arm) and the fields. Pairs whose fields disagree in
+    /// strength or dip are not taken.
+    pub fn push(
+        &mut self,
+        hand_sensor: &UnitQuaternion<f64>,
+        arm_sensor: &UnitQuaternion<f64>,
+        offsets_rad: (f64, f64),
+        field: Option<FieldPair>,
+    ) {
+        let Some(f) = field.filter(|f| f.hand.agrees_with(&f.arm)) else {
+            return;
+        };
+        if f.relative_heading_rad.is_finite()
+            && offsets_rad.0.is_finite()
+            && offsets_rad.1.is_finite()
+        {
+            self.samples.push((
+                *hand_sensor,
+                *arm_sensor,
+                offsets_rad,
+                f.relative_heading_rad,
+            ));
+        }
+    }
+
+    /// Pairs taken.
+    pub fn pairs(&self) -> usize {
+        self.samples.len()
+    }
+
+    /// The field's bias with the mounts of `calibration`, radians; `None` with fewer than
+    /// [`NeutralHeading::MIN_PAIRS`], with a forearm or hand near vertical, or beyond
+    /// [`MAX_FIELD_BIAS_DEG`].
+    pub fn field_bias_rad(&self, calibration: &MountingCalibration) -> Option<f64> {
+        if self.samples.len() < Self::MIN_PAIRS {
+            return None;
+        }
+        let mut sum = Vector2::zeros();
+        for (hand, arm, (dh, da), field) in &self.samples {
+            let s = calibration.segments(hand, arm);
+            let kinematic = in_line(&(about_z(-dh) * s.hand), &(about_z(-da) * s.arm))?;
+            let d = wrap_rad(field - kinematic);
+            sum += Vector2::new(d.cos(), d.sin());
+        }
+        let bias = sum.y.atan2(sum.x);
+        (bias.abs() <= MAX_FIELD_BIAS_DEG.to_radians()).then_some(bias)
+    }
+}
+
 /// Keeps the two IMUs' relative heading; see the module docs.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct RelativeHeadingGuard {
@@ -278,6 +358,9 @@ pub struct RelativeHeadingGuard {
     /// Low-passed differences of the two fields: relative strength, dip (degrees).
     difference_lp: Option<(f64, f64)>,
     fit: ConstraintFit,
+    /// What the field's relative heading was off by at the mounting calibration's neutral pose
+    /// ([`NeutralHeading`]), radians: taken off every field value.
+    field_bias_rad: f64,
 }
 
 /// The twist (radians) about the hand's long axis of the hand's rotation in the forearm's frame,
@@ -311,6 +394,20 @@ impl RelativeHeadingGuard {
         self.held
     }
 
+    /// Takes `bias_rad` off every field value from now on: what the two magnetometers' residues
+    /// put into their relative heading, as the mounting calibration's neutral pose showed it
+    /// ([`NeutralHeading::field_bias_rad`]).
+    pub fn set_field_bias_rad(&mut self, bias_rad: f64) {
+        if bias_rad.is_finite() {
+            self.field_bias_rad = bias_rad;
+        }
+    }
+
+    /// The bias taken off the field's values, radians (0 unless set).
+    pub fn field_bias_rad(&self) -> f64 {
+        self.field_bias_rad
+    }
+
     /// Whether a pair has been seen.
     pub fn is_started(&self) -> bool {
         self.trusted_rad.is_some()
@@ -336,8 +433,10 @@ impl RelativeHeadingGuard {
         } else {
             0.0
         };
-        // The filters' own relative heading: the 9D segments have it.
-        let magnetic = wrap_rad(offsets_rad.0 - offsets_rad.1);
+        // The filters' own relative heading: the 9D segments have it. As a measurement of x the
+        // field's values lose the bias the neutral pose showed.
+        let filters = wrap_rad(offsets_rad.0 - offsets_rad.1);
+        let magnetic = wrap_rad(filters - self.field_bias_rad);
         let agree = field.is_some_and(|f| f.hand.agrees_with(&f.arm));
         // The closer agreement is judged on low-passed differences: in motion each dip carries
         // the accelerometer's error of the moment.
@@ -359,7 +458,8 @@ impl RelativeHeadingGuard {
                     && d.abs() <= CONSISTENT_FRACTION * MagGate::DIP_TOLERANCE_DEG
             });
         if let Some(f) = field.filter(|f| f.relative_heading_rad.is_finite()) {
-            let u = Vector2::new(f.relative_heading_rad.cos(), f.relative_heading_rad.sin());
+            let x = f.relative_heading_rad - self.field_bias_rad;
+            let u = Vector2::new(x.cos(), x.sin());
             // Averaged over the consistent stretch only: a disturbance's values must not linger.
             self.field_lp = Some(match self.field_lp {
                 Some(lp) if close => lp + (u - lp) * (dt / (dt + FIELD_TAU_S)),
@@ -451,7 +551,7 @@ impl RelativeHeadingGuard {
         }
         // The constraint corrects the kept value wherever a pose sees the heading: the
         // correction turns the hand by (trusted − magnetic); the twist there.
-        let corrected = turned(segments, wrap_rad(trusted - magnetic));
+        let corrected = turned(segments, wrap_rad(trusted - filters));
         let raw = wrist_twist_rad(&corrected);
         let eps = 1e-3;
         let slope = wrap_rad(wrist_twist_rad(&turned(&corrected, eps)) - raw) / eps;
@@ -463,7 +563,7 @@ impl RelativeHeadingGuard {
             trusted = wrap_rad(trusted - k * t / slope);
         }
         self.trusted_rad = Some(trusted);
-        let correction = wrap_rad(trusted - magnetic);
+        let correction = wrap_rad(trusted - filters);
         GuardOutput {
             segments: turned(segments, correction),
             held: self.held,
@@ -551,6 +651,86 @@ mod tests {
             }
         }
         assert!(worst < 0.5, "{worst}°");
+    }
+
+    #[test]
+    fn a_field_bias_from_the_neutral_pose_is_taken_off_the_field() {
+        // A pose the constraint cannot see the heading in: forearm thumb-up, flexion only.
+        let thumb_up = |t: f64| {
+            model::segments(
+                Limb::Right,
+                ArmPosture::new(0.0, 0.0),
+                WristAngles::new(40.0 * (0.5 * t).sin(), 0.0, 0.0),
+            )
+        };
+        let dt = 0.045;
+        let bias = 6f64.to_radians();
+        let worst = |set: bool| {
+            let mut guard = RelativeHeadingGuard::new();
+            if set {
+                guard.set_field_bias_rad(bias);
+            }
+            let mut worst: f64 = 0.0;
+            for k in 0..600 {
+                let truth = thumb_up(k as f64 * dt);
+                // The filters and the readings both carry the residues' bias.
+                let out = guard.update(&turned(&truth, bias), (bias, 0.0), fields(bias, 0.0), dt);
+                worst = worst.max(flexion_error_deg(&out, &truth));
+            }
+            worst
+        };
+        assert!(worst(false) > 5.0, "{}", worst(false));
+        assert!(worst(true) < 0.1, "{}", worst(true));
+    }
+
+    #[test]
+    fn the_neutral_pose_shows_the_fields_bias_against_the_hand_in_line() {
+        let mounts = MountingCalibration {
+            hand: UnitQuaternion::from_scaled_axis(Vector3::new(0.2, -0.1, 0.15)),
+            arm: UnitQuaternion::from_scaled_axis(Vector3::new(-0.15, 0.2, 0.1)),
+        };
+        let neutral = model::segments(
+            Limb::Right,
+            ArmPosture::new(0.0, 0.0),
+            WristAngles::default(),
+        );
+        let (hand_sensor, arm_sensor) = (neutral.hand * mounts.hand, neutral.arm * mounts.arm);
+        // Heading offsets of the filters (their 9D frames turned from the 6D ones) and a field
+        // whose relative heading is 4° off the truth (0 here: the 6D frames are the 9D ones
+        // turned back, and in line).
+        let offsets = (0.3, -0.2);
+        let to_9d = |q: UnitQuaternion<f64>, d: f64| about_z(d) * q;
+        let (hand9, arm9) = (to_9d(hand_sensor, offsets.0), to_9d(arm_sensor, offsets.1));
+        let mut n = NeutralHeading::new();
+        let field = |x: f64, dip_off: f64| {
+            fields(x, dip_off).map(|f| FieldPair {
+                relative_heading_rad: x,
+                ..f
+            })
+        };
+        for _ in 0..NeutralHeading::MIN_PAIRS - 1 {
+            n.push(&hand9, &arm9, offsets, field(4f64.to_radians(), 0.0));
+        }
+        assert_eq!(n.field_bias_rad(&mounts), None, "too few pairs");
+        // Fields that disagree are not taken.
+        n.push(&hand9, &arm9, offsets, field(40f64.to_radians(), 15.0));
+        assert_eq!(n.pairs(), NeutralHeading::MIN_PAIRS - 1);
+        n.push(&hand9, &arm9, offsets, field(4f64.to_radians(), 0.0));
+        let bias = n.field_bias_rad(&mounts).unwrap().to_degrees();
+        assert!((bias - 4.0).abs() < 1e-6, "{bias}°");
+        // With the nominal mounts the hand is not in line: another bias.
+        let nominal = MountingCalibration {
+            hand: UnitQuaternion::identity(),
+            arm: UnitQuaternion::identity(),
+        };
+        let other = n.field_bias_rad(&nominal).map(f64::to_degrees);
+        assert!(other.is_none_or(|b| (b - 4.0).abs() > 1.0), "{other:?}");
+        // More than a few degrees is not a residue.
+        let mut far = NeutralHeading::new();
+        for _ in 0..NeutralHeading::MIN_PAIRS {
+            far.push(&hand9, &arm9, offsets, field(35f64.to_radians(), 0.0));
+        }
+        assert_eq!(far.field_bias_rad(&mounts), None);
     }
 
     #[test]

@@ -96,7 +96,7 @@ use crate::sample::ImuId;
 pub use anatomical::{
     AnatomicalConfig, AnatomicalEstimator, AnatomicalOutput, HeadingSource, NeutralReference,
 };
-pub use constraint::{FieldPair, GuardOutput, RelativeHeadingGuard};
+pub use constraint::{FieldPair, GuardOutput, NeutralHeading, RelativeHeadingGuard};
 pub use mounting::{
     CalibrationPhase, GuidedMounting, GuidedProgress, MountingCalibration, MountingCalibrator,
     MountingError,

@@ -232,15 +232,21 @@ impl GuidedMounting {
         hand_sensor: &UnitQuaternion<f64>,
         arm_sensor: &UnitQuaternion<f64>,
     ) {
-        let elapsed = t_s - self.start_t_s;
-        let Some(phase) = phase_at(elapsed) else {
-            return;
-        };
-        let (from, to) = phase_span(phase);
-        if (from + PHASE_MARGIN_S..to - PHASE_MARGIN_S).contains(&elapsed) {
+        if let Some(phase) = self.step_at(t_s) {
             self.calibrator
                 .push(phase, hand_gyro_dps, arm_gyro_dps, hand_sensor, arm_sensor);
         }
+    }
+
+    /// The step a loop received at `t_s` belongs to; `None` outside the steps and within
+    /// [`PHASE_MARGIN_S`] of a step's ends.
+    pub fn step_at(&self, t_s: f64) -> Option<CalibrationPhase> {
+        let elapsed = t_s - self.start_t_s;
+        let phase = phase_at(elapsed)?;
+        let (from, to) = phase_span(phase);
+        (from + PHASE_MARGIN_S..to - PHASE_MARGIN_S)
+            .contains(&elapsed)
+            .then_some(phase)
     }
 
     /// Whether the procedure's time is up at `t_s`.
