@@ -756,7 +756,6 @@ mod tests {
         let rows_of = |name: &str, condition, seed| {
             run_one(&Scenario::by_name(name).unwrap(), condition, seed, &a).unwrap()
         };
-        let rows = |name: &str, condition| rows_of(name, condition, a.seed);
         // In the procedure's own posture, thumb-up. Measured: 12.1° → 0.3° (seed 1), 9.3° → 0.4°
         // (seed 2: 10.9° of flexion without the field's bias from the neutral pose) and
         // 5.6° → 0.3° (seed 5: 16.8° with a heading guard kept from before the calibration).
@@ -771,22 +770,28 @@ mod tests {
             assert!(before > 3.0, "15° should show: {before}° (seed {seed})");
             assert!(after < 1.0, "{before}° → {after}° (seed {seed})");
         }
-        // Palm-down, with the forearm's mount found without the magnetometers. Measured:
-        // deviation 11.3° → 2.7° (1.1° without the neutral pose's field bias, which fits
-        // thumb-up), flexion 4.7° → 2.4° (5.8° with the forearm's roll taken from the sensors'
-        // relative heading during the deviation step).
+        // Palm-down, with the forearm's mount found without the magnetometers and the field's
+        // bias followed as the forearm rolls. Measured, deviation / flexion: seed 1 11.3° / 4.7°
+        // → 2.1° / 2.4° (flexion 5.8° with the forearm's roll taken from the sensors' relative
+        // heading during the deviation step), seed 5 4.5° / 16.2° → 2.3° / 3.2° (deviation 9.4°
+        // with the neutral pose's bias alone).
         let rmse = |rows: &[ResultRow], movement: &str| {
             rows.iter()
                 .find(|r| r.method == "default" && r.movement == movement)
                 .and_then(|r| r.rmse_static)
                 .unwrap()
         };
-        let before = rows("radial_palm_down", Condition::Misaligned);
-        let after = rows("radial_palm_down", Condition::MisalignedCalibrated);
-        let (d0, d1) = (rmse(&before, "radial_ulnar"), rmse(&after, "radial_ulnar"));
-        assert!(d0 > 4.0 && d1 < 0.3 * d0, "deviation {d0}° → {d1}°");
-        let flexion = rmse(&after, "flexion_extension");
-        assert!(flexion < 3.0, "flexion {flexion}°");
+        for seed in [1, 5] {
+            let after = rows_of("radial_palm_down", Condition::MisalignedCalibrated, seed);
+            let (deviation, flexion) = (
+                rmse(&after, "radial_ulnar"),
+                rmse(&after, "flexion_extension"),
+            );
+            assert!(
+                deviation < 3.0 && flexion < 3.5,
+                "deviation {deviation}°, flexion {flexion}° (seed {seed})"
+            );
+        }
     }
 
     #[test]

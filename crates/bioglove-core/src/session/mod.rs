@@ -479,13 +479,25 @@ impl EvaluationSession {
                     }
                     _ => None,
                 };
-                let in_neutral = self
+                // With the hand in line (the procedure's neutral and palm steps) the pairs show
+                // the field's relative-heading bias.
+                let step = self
                     .guided_mounting
                     .as_ref()
-                    .is_some_and(|g| g.step_at(arm.sample.t_s) == Some(CalibrationPhase::Neutral));
-                if in_neutral {
-                    self.neutral_heading
-                        .push(&hand.orientation, &arm.orientation, (h, a), field);
+                    .and_then(|g| g.step_at(arm.sample.t_s));
+                let (hq, aq) = (&hand.orientation, &arm.orientation);
+                match step {
+                    Some(CalibrationPhase::Neutral) => {
+                        self.neutral_heading.push(hq, aq, (h, a), field)
+                    }
+                    Some(CalibrationPhase::Pronation) => self.neutral_heading.push_turning(
+                        hq,
+                        aq,
+                        (h, a),
+                        field,
+                        arm.sample.gyro_dps.norm(),
+                    ),
+                    _ => {}
                 }
                 let out = self.heading_guard.update(&segments, (h, a), field, dt);
                 if out.held {
@@ -851,9 +863,10 @@ impl EvaluationSession {
         let outcome = match guided.estimate() {
             Ok(calibration) => {
                 self.set_mounting_calibration(Some(calibration));
-                // The hand in line at the neutral pose shows the field's relative-heading bias.
-                if let Some(bias) = self.neutral_heading.field_bias_rad(&calibration) {
-                    self.heading_guard.set_field_bias_rad(bias);
+                // The hand in line (neutral pose, palm step) shows the field's relative-heading
+                // bias.
+                if let Some(bias) = self.neutral_heading.field_bias(&calibration) {
+                    self.heading_guard.set_field_bias(bias);
                 }
                 for pair in Pair::ALL {
                     self.modes[pair.index()] = PairMode::Live;

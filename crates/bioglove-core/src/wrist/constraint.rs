@@ -57,7 +57,7 @@
 
 use core::f64::consts::PI;
 
-use nalgebra::{Matrix3, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{Matrix2, Matrix3, UnitQuaternion, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::{MountingCalibration, Segments, wrap_rad};
@@ -268,20 +268,72 @@ fn in_line(hand: &UnitQuaternion<f64>, arm: &UnitQuaternion<f64>) -> Option<f64>
 /// few; more is a field disturbed at one IMU during the pose, or a pose that was not neutral.
 pub const MAX_FIELD_BIAS_DEG: f64 = 20.0;
 
-/// The field's relative heading against the wrist's kinematics at the mounting calibration's
-/// neutral pose. With the hand in line with the forearm the true relative heading is known
-/// ([`in_line`] of the 6D segments, once the mounts are); the two magnetometers' hard-iron
-/// residues put their relative heading a few degrees off it, which reads as flexion with the
-/// forearm thumb-up, where the constraint cannot see the heading. The mean difference over the
-/// pose is that bias ([`RelativeHeadingGuard::set_field_bias_rad`]). It is exact in that pose
-/// only (a residue's heading error changes as its sensor turns), where it matters most; the
+/// Least span of forearm roll in the pronation step for the bias's change with roll to be
+/// fitted, degrees.
+pub const MIN_ROLL_SPAN_DEG: f64 = 40.0;
+
+/// Fastest forearm turn of a pair taken in the palm step, °/s: the filters' estimates lag a
+/// fast turn (about 2° at 45 °/s and 22 Hz, see [`crate::fusion`]), more than the bias sought.
+/// `bench sim --seeds 6`, `misaligned_calibrated`: 303 rows over with it, 305 without.
+pub const MAX_TURNING_RATE_DPS: f64 = 80.0;
+
+/// The forearm's roll about its long axis: 0 with its x (the flexion axis) up, as thumb-up;
+/// `None` with the long axis near vertical.
+fn forearm_roll_rad(arm: &UnitQuaternion<f64>) -> Option<f64> {
+    let (x, y) = (arm * Vector3::x(), arm * Vector3::y());
+    let up = Vector3::z() - y * y.z;
+    (up.norm() >= 0.5).then(|| {
+        let up = up.normalize();
+        y.dot(&up.cross(&x)).atan2(up.dot(&x))
+    })
+}
+
+/// What the two magnetometers' residues put into the field's relative heading, as a function of
+/// the forearm's roll `r` away from the neutral pose's: `b(r) = a + c·(cos r − 1) + s·sin r`, `r`
+/// clamped to the roll seen when it was measured. A residue turns with its sensor, so its heading error changes sinusoidally as
+/// the forearm rolls; changes with elevation are not covered.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FieldBias {
+    /// At the neutral pose, radians.
+    pub neutral_rad: f64,
+    /// The cosine term, radians.
+    pub cos_rad: f64,
+    /// The sine term, radians.
+    pub sin_rad: f64,
+    /// The forearm's roll at the neutral pose ([`forearm_roll_rad`]), radians.
+    pub neutral_roll_rad: f64,
+    /// The roll range it was measured over, from the neutral pose's, radians.
+    pub roll_range_rad: (f64, f64),
+}
+
+impl FieldBias {
+    /// The bias with the forearm segment at `arm` (sensor frames turned to segments), radians.
+    pub fn at(&self, arm: &UnitQuaternion<f64>) -> f64 {
+        match forearm_roll_rad(arm) {
+            Some(r) => {
+                let r = wrap_rad(r - self.neutral_roll_rad)
+                    .clamp(self.roll_range_rad.0, self.roll_range_rad.1);
+                self.neutral_rad + self.cos_rad * (r.cos() - 1.0) + self.sin_rad * r.sin()
+            }
+            None => self.neutral_rad,
+        }
+    }
+}
+
+/// The field's relative heading against the wrist's kinematics while the hand is in line with
+/// the forearm: the mounting calibration's neutral pose and its palm-down-and-up step. There the
+/// true relative heading is known ([`in_line`] of the 6D segments, once the mounts are); the two
+/// magnetometers' hard-iron residues put their relative heading a few degrees off it, which
+/// reads as flexion thumb-up and as deviation palm-down, where the constraint cannot see the
+/// heading. The differences give a [`FieldBias`] ([`RelativeHeadingGuard::set_field_bias`]); the
 /// mounts stay free of the magnetometers ([`super::mounting`]).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct NeutralHeading {
-    samples: Vec<NeutralPair>,
+    neutral: Vec<NeutralPair>,
+    turning: Vec<NeutralPair>,
 }
 
-/// One pair of the neutral pose: both sensors' orientations (hand, arm; 9D), the filters'
+/// One pair with the hand in line: both sensors' orientations (hand, arm; 9D), the filters'
 /// heading offsets δ and the field's value of x.
 type NeutralPair = (UnitQuaternion<f64>, UnitQuaternion<f64>, (f64, f64), f64);
 
@@ -294,6 +346,24 @@ impl NeutralHeading {
         NeutralHeading::default()
     }
 
+    fn pair(
+        hand_sensor: &UnitQuaternion<f64>,
+        arm_sensor: &UnitQuaternion<f64>,
+        offsets_rad: (f64, f64),
+        field: Option<FieldPair>,
+    ) -> Option<NeutralPair> {
+        let f = field.filter(|f| f.hand.agrees_with(&f.arm))?;
+        (f.relative_heading_rad.is_finite()
+            && offsets_rad.0.is_finite()
+            && offsets_rad.1.is_finite())
+        .then_some((
+            *hand_sensor,
+            *arm_sensor,
+            offsets_rad,
+            f.relative_heading_rad,
+        ))
+    }
+
     /// One pair of the neutral pose: both sensors' orientations (sensor → earth, 9D), the
     /// filters' heading offsets (hand, arm) and the fields. Pairs whose fields disagree in
     /// strength or dip are not taken.
@@ -304,43 +374,113 @@ impl NeutralHeading {
         offsets_rad: (f64, f64),
         field: Option<FieldPair>,
     ) {
-        let Some(f) = field.filter(|f| f.hand.agrees_with(&f.arm)) else {
+        self.neutral
+            .extend(Self::pair(hand_sensor, arm_sensor, offsets_rad, field));
+    }
+
+    /// [`NeutralHeading::push`] for a pair of the palm-down-and-up step (wrist straight, forearm
+    /// rolling), with the forearm IMU's rate (°/s): pairs turning faster than
+    /// [`MAX_TURNING_RATE_DPS`] are not taken.
+    pub fn push_turning(
+        &mut self,
+        hand_sensor: &UnitQuaternion<f64>,
+        arm_sensor: &UnitQuaternion<f64>,
+        offsets_rad: (f64, f64),
+        field: Option<FieldPair>,
+        arm_rate_dps: f64,
+    ) {
+        // A non-finite rate is not slow either.
+        if !arm_rate_dps.is_finite() || arm_rate_dps > MAX_TURNING_RATE_DPS {
             return;
-        };
-        if f.relative_heading_rad.is_finite()
-            && offsets_rad.0.is_finite()
-            && offsets_rad.1.is_finite()
-        {
-            self.samples.push((
-                *hand_sensor,
-                *arm_sensor,
-                offsets_rad,
-                f.relative_heading_rad,
-            ));
         }
+        self.turning
+            .extend(Self::pair(hand_sensor, arm_sensor, offsets_rad, field));
     }
 
-    /// Pairs taken.
-    pub fn pairs(&self) -> usize {
-        self.samples.len()
+    /// Pairs taken (neutral, turning).
+    pub fn pairs(&self) -> (usize, usize) {
+        (self.neutral.len(), self.turning.len())
     }
 
-    /// The field's bias with the mounts of `calibration`, radians; `None` with fewer than
-    /// [`NeutralHeading::MIN_PAIRS`], with a forearm or hand near vertical, or beyond
-    /// [`MAX_FIELD_BIAS_DEG`].
-    pub fn field_bias_rad(&self, calibration: &MountingCalibration) -> Option<f64> {
-        if self.samples.len() < Self::MIN_PAIRS {
+    /// The field's bias with the mounts of `calibration`; `None` with fewer than
+    /// [`NeutralHeading::MIN_PAIRS`] neutral pairs, with a forearm or hand near vertical there,
+    /// or with a neutral bias beyond [`MAX_FIELD_BIAS_DEG`]. The change with roll is fitted only
+    /// when the turning pairs span [`MIN_ROLL_SPAN_DEG`] and keep it within that limit.
+    pub fn field_bias(&self, calibration: &MountingCalibration) -> Option<FieldBias> {
+        if self.neutral.len() < Self::MIN_PAIRS {
             return None;
         }
-        let mut sum = Vector2::zeros();
-        for (hand, arm, (dh, da), field) in &self.samples {
+        // Per pair: the forearm's roll and the field's difference from the hand in line.
+        let difference = |(hand, arm, (dh, da), field): &NeutralPair| {
             let s = calibration.segments(hand, arm);
-            let kinematic = in_line(&(about_z(-dh) * s.hand), &(about_z(-da) * s.arm))?;
-            let d = wrap_rad(field - kinematic);
-            sum += Vector2::new(d.cos(), d.sin());
+            let (hand6, arm6) = (about_z(-dh) * s.hand, about_z(-da) * s.arm);
+            Some((
+                forearm_roll_rad(&arm6)?,
+                wrap_rad(field - in_line(&hand6, &arm6)?),
+            ))
+        };
+        let neutral: Vec<(f64, f64)> =
+            self.neutral.iter().map(difference).collect::<Option<_>>()?;
+        let sum: Vector2<f64> = neutral
+            .iter()
+            .map(|(_, d)| Vector2::new(d.cos(), d.sin()))
+            .sum();
+        let at_neutral = sum.y.atan2(sum.x);
+        let limit = MAX_FIELD_BIAS_DEG.to_radians();
+        if at_neutral.abs() > limit {
+            return None;
         }
-        let bias = sum.y.atan2(sum.x);
-        (bias.abs() <= MAX_FIELD_BIAS_DEG.to_radians()).then_some(bias)
+        let rolls: Vector2<f64> = neutral
+            .iter()
+            .map(|(r, _)| Vector2::new(r.cos(), r.sin()))
+            .sum();
+        let neutral_roll = rolls.y.atan2(rolls.x);
+        let only_neutral = FieldBias {
+            neutral_rad: at_neutral,
+            neutral_roll_rad: neutral_roll,
+            ..FieldBias::default()
+        };
+        // Rolls from the neutral pose's.
+        let from_neutral = |(r, d): (f64, f64)| (wrap_rad(r - neutral_roll), d);
+        let neutral: Vec<(f64, f64)> = neutral.into_iter().map(from_neutral).collect();
+        let turning: Vec<(f64, f64)> = self
+            .turning
+            .iter()
+            .filter_map(difference)
+            .map(from_neutral)
+            .collect();
+        let (low, high) = turning
+            .iter()
+            .chain(&neutral)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), (r, _)| {
+                (l.min(*r), h.max(*r))
+            });
+        if turning.len() < Self::MIN_PAIRS || high - low < MIN_ROLL_SPAN_DEG.to_radians() {
+            return Some(only_neutral);
+        }
+        // Least squares of d − a = c·(cos r − 1) + s·sin r over the turning pairs, a the neutral
+        // pose's (it is measured still; the turning pairs only show the change with roll).
+        let mut h = Matrix2::zeros();
+        let mut g = Vector2::zeros();
+        for (r, d) in &turning {
+            let j = Vector2::new(r.cos() - 1.0, r.sin());
+            h += j * j.transpose();
+            g += j * wrap_rad(d - at_neutral);
+        }
+        let Some(cs) = h.try_inverse().map(|inv| inv * g) else {
+            return Some(only_neutral);
+        };
+        let bias = FieldBias {
+            cos_rad: cs.x,
+            sin_rad: cs.y,
+            roll_range_rad: (low, high),
+            ..only_neutral
+        };
+        let within = (0..=8).all(|k| {
+            let r = low + (high - low) * f64::from(k) / 8.0;
+            (at_neutral + bias.cos_rad * (r.cos() - 1.0) + bias.sin_rad * r.sin()).abs() <= limit
+        });
+        Some(if within { bias } else { only_neutral })
     }
 }
 
@@ -358,9 +498,9 @@ pub struct RelativeHeadingGuard {
     /// Low-passed differences of the two fields: relative strength, dip (degrees).
     difference_lp: Option<(f64, f64)>,
     fit: ConstraintFit,
-    /// What the field's relative heading was off by at the mounting calibration's neutral pose
-    /// ([`NeutralHeading`]), radians: taken off every field value.
-    field_bias_rad: f64,
+    /// What the field's relative heading was off by with the hand in line during the mounting
+    /// calibration ([`NeutralHeading`]): taken off every field value.
+    field_bias: FieldBias,
 }
 
 /// The twist (radians) about the hand's long axis of the hand's rotation in the forearm's frame,
@@ -394,18 +534,16 @@ impl RelativeHeadingGuard {
         self.held
     }
 
-    /// Takes `bias_rad` off every field value from now on: what the two magnetometers' residues
-    /// put into their relative heading, as the mounting calibration's neutral pose showed it
-    /// ([`NeutralHeading::field_bias_rad`]).
-    pub fn set_field_bias_rad(&mut self, bias_rad: f64) {
-        if bias_rad.is_finite() {
-            self.field_bias_rad = bias_rad;
-        }
+    /// Takes `bias` off every field value from now on: what the two magnetometers' residues put
+    /// into their relative heading, as the mounting calibration showed it
+    /// ([`NeutralHeading::field_bias`]).
+    pub fn set_field_bias(&mut self, bias: FieldBias) {
+        self.field_bias = bias;
     }
 
-    /// The bias taken off the field's values, radians (0 unless set).
-    pub fn field_bias_rad(&self) -> f64 {
-        self.field_bias_rad
+    /// The bias taken off the field's values (zero unless set).
+    pub fn field_bias(&self) -> FieldBias {
+        self.field_bias
     }
 
     /// Whether a pair has been seen.
@@ -436,7 +574,8 @@ impl RelativeHeadingGuard {
         // The filters' own relative heading: the 9D segments have it. As a measurement of x the
         // field's values lose the bias the neutral pose showed.
         let filters = wrap_rad(offsets_rad.0 - offsets_rad.1);
-        let magnetic = wrap_rad(filters - self.field_bias_rad);
+        let bias = self.field_bias.at(&segments.arm);
+        let magnetic = wrap_rad(filters - bias);
         let agree = field.is_some_and(|f| f.hand.agrees_with(&f.arm));
         // The closer agreement is judged on low-passed differences: in motion each dip carries
         // the accelerometer's error of the moment.
@@ -458,7 +597,7 @@ impl RelativeHeadingGuard {
                     && d.abs() <= CONSISTENT_FRACTION * MagGate::DIP_TOLERANCE_DEG
             });
         if let Some(f) = field.filter(|f| f.relative_heading_rad.is_finite()) {
-            let x = f.relative_heading_rad - self.field_bias_rad;
+            let x = f.relative_heading_rad - bias;
             let u = Vector2::new(x.cos(), x.sin());
             // Averaged over the consistent stretch only: a disturbance's values must not linger.
             self.field_lp = Some(match self.field_lp {
@@ -668,7 +807,10 @@ mod tests {
         let worst = |set: bool| {
             let mut guard = RelativeHeadingGuard::new();
             if set {
-                guard.set_field_bias_rad(bias);
+                guard.set_field_bias(FieldBias {
+                    neutral_rad: bias,
+                    ..FieldBias::default()
+                });
             }
             let mut worst: f64 = 0.0;
             for k in 0..600 {
@@ -711,26 +853,92 @@ mod tests {
         for _ in 0..NeutralHeading::MIN_PAIRS - 1 {
             n.push(&hand9, &arm9, offsets, field(4f64.to_radians(), 0.0));
         }
-        assert_eq!(n.field_bias_rad(&mounts), None, "too few pairs");
+        let neutral_bias = |n: &NeutralHeading, m| n.field_bias(m).map(|b| b.neutral_rad);
+        assert_eq!(neutral_bias(&n, &mounts), None, "too few pairs");
         // Fields that disagree are not taken.
         n.push(&hand9, &arm9, offsets, field(40f64.to_radians(), 15.0));
-        assert_eq!(n.pairs(), NeutralHeading::MIN_PAIRS - 1);
+        assert_eq!(n.pairs(), (NeutralHeading::MIN_PAIRS - 1, 0));
         n.push(&hand9, &arm9, offsets, field(4f64.to_radians(), 0.0));
-        let bias = n.field_bias_rad(&mounts).unwrap().to_degrees();
+        let bias = neutral_bias(&n, &mounts).unwrap().to_degrees();
         assert!((bias - 4.0).abs() < 1e-6, "{bias}°");
         // With the nominal mounts the hand is not in line: another bias.
         let nominal = MountingCalibration {
             hand: UnitQuaternion::identity(),
             arm: UnitQuaternion::identity(),
         };
-        let other = n.field_bias_rad(&nominal).map(f64::to_degrees);
+        let other = neutral_bias(&n, &nominal).map(f64::to_degrees);
         assert!(other.is_none_or(|b| (b - 4.0).abs() > 1.0), "{other:?}");
         // More than a few degrees is not a residue.
         let mut far = NeutralHeading::new();
         for _ in 0..NeutralHeading::MIN_PAIRS {
             far.push(&hand9, &arm9, offsets, field(35f64.to_radians(), 0.0));
         }
-        assert_eq!(far.field_bias_rad(&mounts), None);
+        assert_eq!(neutral_bias(&far, &mounts), None);
+    }
+
+    #[test]
+    fn the_palm_step_shows_how_the_bias_changes_as_the_forearm_rolls() {
+        let mounts = MountingCalibration {
+            hand: UnitQuaternion::identity(),
+            arm: UnitQuaternion::identity(),
+        };
+        let pose = |pronation_deg: f64| {
+            model::segments(
+                Limb::Right,
+                ArmPosture::new(0.0, 0.0),
+                WristAngles::new(0.0, 0.0, pronation_deg),
+            )
+        };
+        let neutral_roll = forearm_roll_rad(&pose(0.0).arm).unwrap();
+        let truth = FieldBias {
+            neutral_rad: 3f64.to_radians(),
+            cos_rad: 2f64.to_radians(),
+            sin_rad: -4f64.to_radians(),
+            neutral_roll_rad: neutral_roll,
+            roll_range_rad: (-PI, PI),
+        };
+        let field = |s: &Segments| {
+            fields(truth.at(&s.arm), 0.0).map(|f| FieldPair {
+                relative_heading_rad: truth.at(&s.arm),
+                ..f
+            })
+        };
+        let mut n = NeutralHeading::new();
+        let still = pose(0.0);
+        for _ in 0..20 {
+            n.push(&still.hand, &still.arm, (0.0, 0.0), field(&still));
+        }
+        // Only the neutral pose: the bias there, for every roll.
+        let only = n.field_bias(&mounts).unwrap();
+        assert!((only.at(&pose(60.0).arm) - truth.neutral_rad).abs() < 1e-9);
+        // A fast turn is not taken; a slow one shows the change with roll.
+        let turned = pose(50.0);
+        n.push_turning(
+            &turned.hand,
+            &turned.arm,
+            (0.0, 0.0),
+            field(&turned),
+            MAX_TURNING_RATE_DPS + 1.0,
+        );
+        assert_eq!(n.pairs(), (20, 0));
+        for k in 0..=40 {
+            let s = pose(-60.0 + 3.0 * f64::from(k));
+            n.push_turning(&s.hand, &s.arm, (0.0, 0.0), field(&s), 30.0);
+        }
+        let fitted = n.field_bias(&mounts).unwrap();
+        for p in [-60.0, -25.0, 0.0, 40.0, 60.0] {
+            let arm = pose(p).arm;
+            let (f, t) = (fitted.at(&arm), truth.at(&arm));
+            assert!(
+                (f - t).abs() < 1e-6,
+                "{p}°: {} vs {}",
+                f.to_degrees(),
+                t.to_degrees()
+            );
+        }
+        // Beyond the roll seen, the bias is held at its edge.
+        let edge = fitted.at(&pose(60.0).arm);
+        assert!((fitted.at(&pose(90.0).arm) - edge).abs() < 1e-9);
     }
 
     #[test]
