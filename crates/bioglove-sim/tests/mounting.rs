@@ -161,7 +161,7 @@ fn too_little_motion_fails_and_changes_nothing() {
                 *error,
                 MountingError::TooLittleMotion(CalibrationPhase::FlexionExtension)
             );
-            assert!(message.contains("too little wrist motion"), "{message}");
+            assert!(message.contains("too little motion"), "{message}");
         }
         other => panic!("{other:?}"),
     }

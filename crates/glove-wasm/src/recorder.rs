@@ -965,7 +965,7 @@ mod tests {
         );
         let outcome = m.outcome.unwrap();
         assert!(
-            outcome.contains("too little wrist motion in the flexion/extension step"),
+            outcome.contains("too little motion in the flexion/extension step"),
             "{outcome}"
         );
         assert!(outcome.contains("Nothing was changed"));

@@ -210,7 +210,7 @@ pub struct EvaluationSession {
     rejection_run_start_t_s: [Option<f64>; 2],
     /// The guided mounting calibration while it runs.
     guided_mounting: Option<GuidedMounting>,
-    /// Its neutral pose's pairs, for the field's relative-heading bias.
+    /// Its neutral and palm steps' pairs, for the field's relative-heading bias.
     neutral_heading: NeutralHeading,
     /// The last one's outcome (or progress, while it runs).
     mounting_procedure: Option<MountingProcedure>,

@@ -34,7 +34,9 @@
 //! (`bioglove bench sim`, `misaligned_calibrated`: up to 8° of mount and 44° of pronation). The
 //! forearm's flexion axis is vertical thumb-up, which that heading cannot turn; its long axis is
 //! the principal direction of its own gyro's rate in the pronation step. So the forearm keeps its
-//! measured x, y is made perpendicular to it, z = x × y: no magnetometer in either mount.
+//! measured x, y is made perpendicular to it, z = x × y: no magnetometer in either mount. What
+//! the residues put into the relative heading the session measures in the neutral and palm
+//! steps, where the hand is in line ([`super::NeutralHeading`]), and takes off the field.
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -124,8 +126,8 @@ pub enum MountingError {
     /// The wrist moved during the neutral pose.
     #[error("the wrist moved during the neutral pose")]
     NotStill,
-    /// A motion step had too little wrist motion to find its axis.
-    #[error("too little wrist motion in the {0} step")]
+    /// A motion step had too little motion to find its axis.
+    #[error("too little motion in the {0} step")]
     TooLittleMotion(CalibrationPhase),
     /// The motion did not fit a hinge (another joint moved, or the wrong movement was made).
     #[error("the {0} step does not look like that movement (fit residual {1:.0} %)")]
