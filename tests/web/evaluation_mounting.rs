@@ -198,7 +198,7 @@ async fn the_page_calibrates_the_mounting(app: &TestApp) {
     .await;
     wait_instruction(
         &c,
-        "Turn the palm down and up a few times, wrist straight",
+        "Turn the palm down and hold, then up and hold, wrist straight",
         10,
     )
     .await;

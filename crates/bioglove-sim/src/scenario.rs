@@ -822,6 +822,27 @@ pub const CALIBRATION_LEAD_S: f64 = 2.0;
 /// The move from the procedure's end into the next scenario's first pose, seconds.
 pub const CALIBRATION_MOVE_S: f64 = 3.0;
 
+/// The palm step's keys from `start_s`: to `+a` and held, to `−a` and held, back to 0, in the
+/// step's 5 s.
+fn turn_and_hold_keys(start_s: f64, a: f64) -> Track {
+    let keys = [
+        (0.0, 0.0),
+        (0.8, a),
+        (2.0, a),
+        (3.2, -a),
+        (4.4, -a),
+        (5.0, 0.0),
+    ];
+    Track::Keys(
+        keys.iter()
+            .map(|&(t, value)| Key {
+                t_s: start_s + t,
+                value,
+            })
+            .collect(),
+    )
+}
+
 /// Keys going `base → +a → −a → +a → −a → base` between `start_s` and `end_s`.
 fn swing_keys(start_s: f64, end_s: f64, amplitude: f64) -> Track {
     let step = (end_s - start_s) / 8.0;
@@ -841,19 +862,18 @@ fn swing_keys(start_s: f64, end_s: f64, amplitude: f64) -> Track {
 
 impl Scenario {
     /// The mounting calibration procedure, forearm horizontal and thumb-up (see
-    /// [`CALIBRATION_DURATION_S`]): neutral, then flexion/extension ±40°, deviation ±20° and
-    /// pronation/supination ±60°.
+    /// [`CALIBRATION_DURATION_S`]): neutral, then flexion/extension ±40°, deviation ±20°, and
+    /// pronation and supination of 70°, each held a moment.
     pub fn mounting_calibration() -> Scenario {
         let thumb_up = PRON_POSTURES[0];
         let mut motion = motion_with(&thumb_up, Dof::Flexion, Track::Constant(0.0));
         motion.flexion_deg = swing_keys(CALIBRATION_NEUTRAL_END_S, CALIBRATION_FLEXION_END_S, 40.0);
         motion.deviation_deg =
             swing_keys(CALIBRATION_FLEXION_END_S, CALIBRATION_DEVIATION_END_S, 20.0);
-        motion.pronation_deg =
-            swing_keys(CALIBRATION_DEVIATION_END_S, CALIBRATION_DURATION_S, 60.0);
+        motion.pronation_deg = turn_and_hold_keys(CALIBRATION_DEVIATION_END_S, 70.0);
         Scenario {
             name: "mounting_calibration".into(),
-            description: "the mounting calibration: 3 s neutral thumb-up, 5 s flexion/extension ±40°, 5 s deviation ±20°, 5 s pronation/supination ±60°".into(),
+            description: "the mounting calibration: 3 s neutral thumb-up, 5 s flexion/extension ±40°, 5 s deviation ±20°, 5 s pronation and supination 70°, each held".into(),
             duration_s: CALIBRATION_DURATION_S,
             motion,
             disturbances: Vec::new(),
@@ -947,7 +967,7 @@ impl Scenario {
             start_s + CALIBRATION_DEVIATION_END_S,
             20.0,
         );
-        motion.pronation_deg = swing_keys(start_s + CALIBRATION_DEVIATION_END_S, end, 60.0);
+        motion.pronation_deg = turn_and_hold_keys(start_s + CALIBRATION_DEVIATION_END_S, 70.0);
         Scenario {
             name: "mounting_calibration_then_flexion".into(),
             description: format!(

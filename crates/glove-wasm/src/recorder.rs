@@ -82,7 +82,9 @@ pub fn mounting_instruction(phase: CalibrationPhase) -> &'static str {
             "Bend the wrist up and down a few times, forearm still"
         }
         CalibrationPhase::Deviation => "Move the hand side to side a few times, wrist straight",
-        CalibrationPhase::Pronation => "Turn the palm down and up a few times, wrist straight",
+        CalibrationPhase::Pronation => {
+            "Turn the palm down and hold, then up and hold, wrist straight"
+        }
     }
 }
 

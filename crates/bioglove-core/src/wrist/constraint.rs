@@ -274,7 +274,8 @@ pub const MIN_ROLL_SPAN_DEG: f64 = 40.0;
 
 /// Fastest forearm turn of a pair taken in the palm step, °/s: the filters' estimates lag a
 /// fast turn (about 2° at 45 °/s and 22 Hz, see [`crate::fusion`]), more than the bias sought.
-/// `bench sim --seeds 6`, `misaligned_calibrated`: 303 rows over with it, 305 without.
+/// `bench sim --seeds 6`, `misaligned_calibrated`: 291 rows over with it, 292 without (303 and
+/// 305 with a palm step that does not hold).
 pub const MAX_TURNING_RATE_DPS: f64 = 80.0;
 
 /// The forearm's roll about its long axis: 0 with its x (the flexion axis) up, as thumb-up;

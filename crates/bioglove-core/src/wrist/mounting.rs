@@ -10,8 +10,8 @@
 //!    forearm's x axis, which is also the hand's x.
 //! 3. [`CalibrationPhase::Deviation`]: a few radial/ulnar movements with the wrist straight in
 //!    flexion (about 5 s): a hinge about the hand's z, which is the forearm's z at zero flexion.
-//! 4. [`CalibrationPhase::Pronation`]: the palm turned down and up a few times, wrist straight
-//!    (about 5 s): the forearm turns about its own long axis, y.
+//! 4. [`CalibrationPhase::Pronation`]: the palm turned down and held a moment, then up and held,
+//!    wrist straight (about 5 s): the forearm turns about its own long axis, y.
 //!
 //! # The estimate
 //!
@@ -55,7 +55,7 @@ pub enum CalibrationPhase {
     FlexionExtension,
     /// Radial/ulnar deviation movements, wrist straight in flexion.
     Deviation,
-    /// The palm turned down and up, wrist straight.
+    /// The palm turned down and up, each held a moment, wrist straight.
     Pronation,
 }
 
