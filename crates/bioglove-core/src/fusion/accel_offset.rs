@@ -1,5 +1,5 @@
-//! The accelerometer offset the glove's own calibration leaves, estimated from the still moments
-//! of an evaluation.
+//! The accelerometer offset the glove's own calibration leaves, and the scale and cross-axis
+//! errors, estimated from the still moments of an evaluation.
 //!
 //! At power-on the glove averages its readings lying "level" and subtracts the mean minus 1 g
 //! on z (SPEC §2, thesis 3.3.2.1). A board tilted by θ on the table leaves an offset of about
@@ -12,16 +12,22 @@
 //! 1 + r g says that the offset has a part r along it. Each still window ([`STILL_S`] of samples
 //! turning less than [`STILL_RATE_DPS`], none lost, with a spread under [`STILL_SPREAD_G`])
 //! gives its mean; the latest mean in each of 26 direction bins is kept so
-//! that a long hold in one pose does not outweigh the others, and the offset is the least-squares
-//! fit of `|m − b| = 1` over the bins with a Gaussian prior on `b` ([`PRIOR_G`], against the
-//! scale and cross-axis errors that change the strength too, [`NORM_SIGMA_G`]). One pose sees only
-//! the part along gravity, which changes nothing there; poses in other directions then show the
-//! parts that tilt the estimate. A fit beyond [`MAX_OFFSET_G`] is not an offset of this kind and
-//! is not applied. What the estimate leaves of the latest still window's strength
+//! that a long hold in one pose does not outweigh the others. The scale and cross-axis errors
+//! change the strength too (±3 % and ±2 % in the datasheet), and at 1 % they tilt the attitude by
+//! up to half a degree, so they are fitted with the offset: the least-squares fit of
+//! `|(I − E)(m − b)| = 1` over the bins, E symmetric (its antisymmetric part turns the axes
+//! without changing any strength, so no still pose shows it), with Gaussian priors from the
+//! datasheet's tolerances ([`PRIOR_G`], [`SCALE_PRIOR`], [`CROSS_PRIOR`]) against the still
+//! means' own noise ([`STILL_NOISE_G`]). One pose sees only the part along gravity, which changes
+//! nothing there; poses in other directions then show the parts that tilt the estimate, and
+//! opposite poses tell an offset from a scale error. A fit beyond [`MAX_OFFSET_G`] is not an
+//! offset of this kind and is not applied. `bench sim --seeds 6`, `misaligned_calibrated`: 291 rows
+//! over the targets with the offset alone, 274 with scale and cross-axis (other conditions within a
+//! row). What the estimate leaves of the latest still window's strength
 //! ([`AccelOffset::still_strength_error_g`]) is the session's cue for a glove switched on far
 //! from level ([`crate::session::Warning::AccelerometerOffset`]).
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// Duration of a still window, seconds.
 pub const STILL_S: f64 = 0.7;
@@ -32,9 +38,15 @@ pub const STILL_RATE_DPS: f64 = 3.0;
 pub const STILL_SPREAD_G: f64 = 0.02;
 /// Standard deviation of the offset before any still reading, per axis, g.
 pub const PRIOR_G: f64 = 0.03;
-/// Standard deviation of a still mean's strength about 1 g from what is not an offset (scale
-/// and cross-axis errors of about 1 %), g.
-pub const NORM_SIGMA_G: f64 = 0.01;
+/// Standard deviation of each scale error before any still reading: the MPU-9250's initial
+/// sensitivity tolerance, ±3 % (PS-MPU-9250A-01 table 2), taken as 3σ.
+pub const SCALE_PRIOR: f64 = 0.01;
+/// Standard deviation of each (symmetric) cross-axis term before any still reading: its
+/// cross-axis sensitivity, ±2 % (table 2), taken as 3σ.
+pub const CROSS_PRIOR: f64 = 0.0067;
+/// Standard deviation of a still mean's strength about 1 g once offset and scale are taken off:
+/// the noise of the mean and the zero-g drift over the warm-up (1.5 mg/°C, table 2), g.
+pub const STILL_NOISE_G: f64 = 0.003;
 /// Largest offset applied, g.
 pub const MAX_OFFSET_G: f64 = 0.1;
 
@@ -48,6 +60,8 @@ pub struct AccelOffset {
     window_s: f64,
     bins: [Option<Vector3<f64>>; BINS],
     offset: Vector3<f64>,
+    /// The scale and cross-axis correction `I − E` (symmetric E), applied after the offset.
+    scale: Matrix3<f64>,
     still_error_g: Option<f64>,
 }
 
@@ -58,6 +72,7 @@ impl Default for AccelOffset {
             window_s: 0.0,
             bins: [None; BINS],
             offset: Vector3::zeros(),
+            scale: Matrix3::identity(),
             still_error_g: None,
         }
     }
@@ -94,6 +109,16 @@ impl AccelOffset {
     /// The current estimate, g, in the sensor's axes: subtract it from the readings.
     pub fn offset_g(&self) -> Vector3<f64> {
         self.offset
+    }
+
+    /// A reading (g, sensor axes) with the estimate taken off.
+    pub fn correct(&self, accel_g: &Vector3<f64>) -> Vector3<f64> {
+        self.scale * (accel_g - self.offset)
+    }
+
+    /// The scale and cross-axis correction applied after the offset (identity before a fit).
+    pub fn scale_correction(&self) -> Matrix3<f64> {
+        self.scale
     }
 
     /// How far the latest still window's strength, with the estimate taken off, was from 1 g,
@@ -150,41 +175,81 @@ impl AccelOffset {
         }
         if (mean.norm() - 1.0).abs() <= MAX_OFFSET_G {
             self.bins[bin_of(&mean)] = Some(mean);
-            let fit = self.fit();
-            if fit.iter().all(|x| x.is_finite()) && fit.norm() <= MAX_OFFSET_G {
-                self.offset = fit;
+            let (offset, scale) = self.fit();
+            let finite = offset.iter().chain(scale.iter()).all(|x| x.is_finite());
+            if finite && offset.norm() <= MAX_OFFSET_G {
+                self.offset = offset;
+                self.scale = scale;
             }
         }
-        self.still_error_g = Some((mean - self.offset).norm() - 1.0);
+        self.still_error_g = Some(self.correct(&mean).norm() - 1.0);
     }
 
-    /// Gauss–Newton on `Σ (|m − b| − 1)² / σ² + |b|² / σ_b²` over the bins, from zero.
-    fn fit(&self) -> Vector3<f64> {
-        let prior = (NORM_SIGMA_G / PRIOR_G).powi(2);
-        let mut b = Vector3::zeros();
-        for _ in 0..6 {
-            let mut h = Matrix3::identity() * prior;
-            let mut g = b * prior;
+    /// Gauss–Newton on `Σ (|(I − E)(m − b)| − 1)² / σ² + Σ (p / σ_p)²` over the bins, for the
+    /// offset b and the symmetric scale and cross-axis error E (p: their 9 parameters), from
+    /// zero.
+    fn fit(&self) -> (Vector3<f64>, Matrix3<f64>) {
+        let prior_sigma = [
+            PRIOR_G,
+            PRIOR_G,
+            PRIOR_G,
+            SCALE_PRIOR,
+            SCALE_PRIOR,
+            SCALE_PRIOR,
+            CROSS_PRIOR,
+            CROSS_PRIOR,
+            CROSS_PRIOR,
+        ];
+        // E = Σ p[3 + k]·basis(k): three scale terms, then the three symmetric cross terms.
+        let basis = |k: usize| -> Matrix3<f64> {
+            let (i, j) = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)][k];
+            let mut m = Matrix3::zeros();
+            m[(i, j)] = 1.0;
+            m[(j, i)] = 1.0;
+            m
+        };
+        let mut p = SVector::<f64, 9>::zeros();
+        for _ in 0..8 {
+            let b = Vector3::new(p[0], p[1], p[2]);
+            let e: Matrix3<f64> = (0..6).map(|k| basis(k) * p[3 + k]).sum();
+            let corr = Matrix3::identity() - e;
+            let mut h = SMatrix::<f64, 9, 9>::zeros();
+            let mut g = SVector::<f64, 9>::zeros();
+            for i in 0..9 {
+                let w = (STILL_NOISE_G / prior_sigma[i]).powi(2);
+                h[(i, i)] = w;
+                g[i] = w * p[i];
+            }
             for m in self.bins.iter().flatten() {
                 let d = m - b;
-                let n = d.norm();
+                let c = corr * d;
+                let n = c.norm();
                 if n <= 0.0 {
                     continue;
                 }
-                // r = |m − b| − 1, ∂r/∂b = −d/|d|.
-                let j = -d / n;
+                let u = c / n;
+                let mut j = SVector::<f64, 9>::zeros();
+                let jb = -(corr.transpose() * u);
+                j[0] = jb.x;
+                j[1] = jb.y;
+                j[2] = jb.z;
+                for k in 0..6 {
+                    j[3 + k] = -u.dot(&(basis(k) * d));
+                }
                 h += j * j.transpose();
                 g += j * (n - 1.0);
             }
             let Some(step) = h.try_inverse().map(|inv| -(inv * g)) else {
                 break;
             };
-            b += step;
-            if step.norm() < 1e-6 {
+            p += step;
+            if step.norm() < 1e-7 {
                 break;
             }
         }
-        b
+        let b = Vector3::new(p[0], p[1], p[2]);
+        let e: Matrix3<f64> = (0..6).map(|k| basis(k) * p[3 + k]).sum();
+        (b, Matrix3::identity() - e)
     }
 }
 
@@ -280,6 +345,53 @@ mod tests {
             (b - offset).norm() < 0.1 * offset.norm(),
             "{b} for {offset}"
         );
+    }
+
+    #[test]
+    fn a_tour_of_faces_and_corners_finds_scale_and_cross_axis_errors_too() {
+        let offset = Vector3::new(0.02, -0.03, 0.01);
+        // Symmetric scale and cross-axis errors within the datasheet's tolerances.
+        let sensitivity = Matrix3::new(
+            1.02, 0.008, -0.005, 0.008, 0.985, 0.006, -0.005, 0.006, 1.01,
+        );
+        let mut est = AccelOffset::new();
+        let mut ups = Vec::new();
+        for i in -1i32..=1 {
+            for j in -1i32..=1 {
+                for k in -1i32..=1 {
+                    if (i, j, k) != (0, 0, 0)
+                        && (i * j * k != 0 || i.abs() + j.abs() + k.abs() == 1)
+                    {
+                        ups.push(
+                            Vector3::new(f64::from(i), f64::from(j), f64::from(k)).normalize(),
+                        );
+                    }
+                }
+            }
+        }
+        assert_eq!(ups.len(), 14);
+        for up in &ups {
+            for _ in 0..=WINDOW {
+                est.push(&(sensitivity * up + offset), &Vector3::zeros(), DT, 0);
+            }
+        }
+        assert!(
+            (est.offset_g() - offset).norm() < 0.002,
+            "{}",
+            est.offset_g()
+        );
+        let left = est.scale_correction() * sensitivity - Matrix3::identity();
+        assert!(left.abs().max() < 0.002, "{left}");
+        // Every pose reads 1 g and points where gravity does, within a few hundredths of a degree.
+        for up in &ups {
+            let c = est.correct(&(sensitivity * up + offset));
+            assert!((c.norm() - 1.0).abs() < 1e-3);
+            assert!(
+                c.angle(up).to_degrees() < 0.15,
+                "{}",
+                c.angle(up).to_degrees()
+            );
+        }
     }
 
     #[test]

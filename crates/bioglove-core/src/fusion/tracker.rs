@@ -511,7 +511,7 @@ impl ImuTracker {
             Some(estimate) => {
                 estimate.push(&s.accel_g, &s.gyro_dps, dt, lost_before);
                 corrected = ImuSample {
-                    accel_g: s.accel_g - estimate.offset_g(),
+                    accel_g: estimate.correct(&s.accel_g),
                     ..*s
                 };
                 &corrected
