@@ -368,31 +368,18 @@ impl MountingCalibrator {
         // The nominal segment axes in each sensor's axes: q_mount⁻¹ · axis.
         let nominal =
             |imu: ImuId, axis: Vector3<f64>| nominal_mount(imu, placement).inverse() * axis;
-        let [x_hand, x_arm] = hinge_axes(
-            &self.rates[1],
-            [
-                nominal(ImuId::Hand, Vector3::x()),
-                nominal(ImuId::Arm, Vector3::x()),
-            ],
-            CalibrationPhase::FlexionExtension,
-        )?;
-        let [z_hand, _] = hinge_axes(
-            &self.rates[2],
-            [
-                nominal(ImuId::Hand, Vector3::z()),
-                nominal(ImuId::Arm, Vector3::z()),
-            ],
-            CalibrationPhase::Deviation,
-        )?;
+        // A step's hinge axis in both sensors' axes, signs nearest the nominal `axis`.
+        let axes = |phase: CalibrationPhase, axis: Vector3<f64>| {
+            hinge_axes(
+                &self.rates[phase_index(phase)],
+                [nominal(ImuId::Hand, axis), nominal(ImuId::Arm, axis)],
+                phase,
+            )
+        };
+        let [x_hand, x_arm] = axes(CalibrationPhase::FlexionExtension, Vector3::x())?;
+        let [z_hand, _] = axes(CalibrationPhase::Deviation, Vector3::z())?;
         // Both sensors turn with the forearm; the hand's axis only checks the wrist stayed still.
-        let [_, y_arm] = hinge_axes(
-            &self.rates[3],
-            [
-                nominal(ImuId::Hand, Vector3::y()),
-                nominal(ImuId::Arm, Vector3::y()),
-            ],
-            CalibrationPhase::Pronation,
-        )?;
+        let [_, y_arm] = axes(CalibrationPhase::Pronation, Vector3::y())?;
         let hand = mount_from_axes(x_hand, z_hand);
         let arm = mount_from_axes(x_arm, x_arm.cross(&y_arm));
         let calibration = MountingCalibration { hand, arm };
