@@ -268,8 +268,8 @@ fn in_line(hand: &UnitQuaternion<f64>, arm: &UnitQuaternion<f64>) -> Option<f64>
 /// few; more is a field disturbed at one IMU during the pose, or a pose that was not neutral.
 pub const MAX_FIELD_BIAS_DEG: f64 = 20.0;
 
-/// Least span of forearm roll in the pronation step for the bias's change with roll to be
-/// fitted, degrees.
+/// Least span of forearm roll in the palm step for the bias's change with roll to be fitted,
+/// degrees.
 pub const MIN_ROLL_SPAN_DEG: f64 = 40.0;
 
 /// Fastest forearm turn of a pair taken in the palm step, °/s: the filters' estimates lag a
@@ -291,8 +291,9 @@ fn forearm_roll_rad(arm: &UnitQuaternion<f64>) -> Option<f64> {
 
 /// What the two magnetometers' residues put into the field's relative heading, as a function of
 /// the forearm's roll `r` away from the neutral pose's: `b(r) = a + c·(cos r − 1) + s·sin r`, `r`
-/// clamped to the roll seen when it was measured. A residue turns with its sensor, so its heading error changes sinusoidally as
-/// the forearm rolls; changes with elevation are not covered.
+/// clamped to the roll seen when it was measured. A residue turns with its sensor, so its
+/// heading error changes sinusoidally as the forearm rolls; changes with elevation are not
+/// covered.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct FieldBias {
     /// At the neutral pose, radians.
