@@ -236,7 +236,6 @@ pub async fn dialog_values(c: &Client) -> serde_json::Map<String, Value> {
     v.as_object().cloned().expect("form values")
 }
 
-/// The signed-in API client's view of the evaluations of `patient`.
 /// Presses the account bar's "Sign out" and returns the question the page asks first, if any
 /// (left open for the caller to accept or dismiss); waits up to 15 s for it, or with
 /// `expect_question` false only until the sign-in form shows. The question needs the outbox read
@@ -261,6 +260,7 @@ pub async fn click_sign_out(c: &Client, expect_question: bool) -> Option<String>
     None
 }
 
+/// The signed-in API client's view of the evaluations of `patient`.
 pub async fn server_evaluations(api: &mut TestClient, patient: &str) -> Vec<Value> {
     let r = api
         .get(&format!(

@@ -30,8 +30,10 @@
 //! deviation rate is the hand's turned by the sensors' relative orientation, whose heading comes
 //! from the two magnetometers. Their residues (a few degrees of relative heading after the
 //! glove's `cal`) would turn the forearm's mount about its flexion axis, which cancels thumb-up
-//! but reads as flexion palm-down and, amplified, as pronation with the forearm raised
-//! (`bioglove bench sim`, `misaligned_calibrated`: up to 8° of mount and 44° of pronation). The
+//! but reads as flexion palm-down and, amplified, as pronation with the forearm raised (with the
+//! forearm's deviation axis, `bioglove bench sim --seeds 6 --condition misaligned_calibrated`
+//! gave a worst pronation RMSE of 44°, 11.9° with the palm step; its mounts were up to 8° off the
+//! simulated ones). The
 //! forearm's flexion axis is vertical thumb-up, which that heading cannot turn; its long axis is
 //! the principal direction of its own gyro's rate in the pronation step. So the forearm keeps its
 //! measured x, y is made perpendicular to it, z = x × y: no magnetometer in either mount. What
