@@ -594,6 +594,22 @@ fn vqf_on_broad_22hz_excerpt_matches_python_vqf() {
     );
 }
 
+#[test]
+fn the_default_for_block_means_beats_vqf_on_the_22hz_excerpt() {
+    // The blocks average 13 native samples, so their readings lag the step's end by 6/13 of it;
+    // the default told so turns them forward and adds the coning term (module docs of `fusion`).
+    let (vqf, _) = run_22hz_excerpt(FilterConfig::vqf_default());
+    let (blocks, n) = run_22hz_excerpt(FilterConfig::default_for_means_of(13));
+    assert_eq!(n, 1520);
+    assert!(
+        blocks.total_deg < 0.9 * vqf.total_deg && blocks.inclination_deg < vqf.inclination_deg,
+        "default for block means {blocks:?}, VQF {vqf:?}"
+    );
+    // Told the readings are single samples, the default is VQF itself.
+    let (samples, _) = run_22hz_excerpt(FilterConfig::default_for_means_of(1));
+    assert_eq!(samples, vqf);
+}
+
 // ---- VQF's own features -------------------------------------------------------------------
 
 /// A body rate that keeps changing axis and size, °/s, at time `t` s.

@@ -11,9 +11,10 @@
 //! - every filter starts from the TRIAD attitude of row 0 ([`OrientationFilter::update`]
 //!   initialises on its first call); output row 0 is that attitude, updates start at row 1;
 //! - dt is the constant sample period (from the `t` column);
-//! - `--rate 22` emulates the glove: blocks of 13 native rows (285.714/13 = 21.978 Hz), sensor
-//!   values averaged, reference quaternion and movement flag of the block's last row, an incomplete
-//!   last block dropped;
+//! - `--rate 22` emulates the glove's rate: blocks of 13 native rows (285.714/13 = 21.978 Hz),
+//!   sensor values averaged, reference quaternion and movement flag of the block's last row, an
+//!   incomplete last block dropped. Averages lag the block's end by 6/13 of a step, which the
+//!   `default` filter is told ([`FilterConfig::parse_for_means_of`]); named filters run as given;
 //! - our NWU output is converted to ENU (`q_ENU = (cos45°, 0, 0, sin45°) ⊗ q_NWU`) and compared
 //!   without any alignment (9D filters), over rows with movement = 1 and a ground truth;
 //! - per trial and metric the RMSE, and the mean of those per-trial RMSEs over trials.
@@ -45,7 +46,8 @@ pub struct BenchBroadArgs {
     /// Omitted: the native rate.
     #[arg(long)]
     pub rate: Option<f64>,
-    /// Filters, comma separated: `default` (VQF), `vqf` (τ_acc 3 s, τ_mag 9 s), `madgwick`
+    /// Filters, comma separated: `default` (VQF with the step model, its lag that of the
+    /// readings: 0 native, 6/13 for 22 Hz blocks), `vqf` (τ_acc 3 s, τ_mag 9 s), `madgwick`
     /// (β 0.106), `mahony` (Kp 0.8, Ki 0.005); gains may follow after colons: `vqf:2:20`,
     /// `madgwick:0.08`, `mahony:kp=1:ki=0.3`.
     #[arg(long, value_delimiter = ',', default_value = "default,madgwick,mahony")]
@@ -462,8 +464,10 @@ pub fn evaluate(args: &BenchBroadArgs) -> anyhow::Result<BenchResult> {
             scored: 0,
             errors: Vec::new(),
         };
-        for (i, (_, config)) in filters.iter().enumerate() {
-            let estimates = run_filter(&trial, config, options);
+        for (i, (label, _)) in filters.iter().enumerate() {
+            // The default takes its step model from how these readings were formed.
+            let config = FilterConfig::parse_for_means_of(label, factor)?;
+            let estimates = run_filter(&trial, &config, options);
             let Some((err, n)) = score(&trial, &estimates) else {
                 bail!("{}: no scored samples", trial.name);
             };

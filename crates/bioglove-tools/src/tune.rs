@@ -359,7 +359,7 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<()> {
     let (tau_accs, tau_mags) = (args.tau_acc.values(), args.tau_mag.values());
     let vqf = do_vqf.then(|| {
         // The step model is the default filter's: the grid is over the gains alone.
-        let (lag, coning) = match FilterConfig::glove_default() {
+        let (lag, coning) = match FilterConfig::default() {
             FilterConfig::Vqf { lag, coning, .. } => (lag, coning),
             _ => (0.0, false),
         };

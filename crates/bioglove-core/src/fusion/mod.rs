@@ -62,15 +62,18 @@
 //! refuses and how a filter designed for a fixed rate copes with a variable dt is in its
 //! [module docs](vqf).
 //!
-//! **The default** ([`FilterConfig::default`]) is VQF with its [`StepModel`] for low rates (the
-//! accelerometer and magnetometer turned forward by half the step's rotation, the coning term in
-//! the gyro step). `bioglove bench broad --data DIR --rate 22`, mean total / heading /
+//! **The default** ([`FilterConfig::default`]) is VQF, with a [`StepModel`] that follows how the
+//! readings were formed ([`FilterConfig::default_for_means_of`]). The glove sends one
+//! instantaneous sample per step, which is VQF's own model. A source that averages each step's
+//! samples (BROAD's 22 Hz blocks, 13 native samples each) gets the accelerometer and magnetometer
+//! turned forward by the lag of their mean time (6/13 of the step's rotation) and the coning term
+//! in the gyro step. `bioglove bench broad --data DIR --rate 22`, mean total / heading /
 //! inclination RMSE over the 14 developer trials: VQF 5.09° / 4.38° / 2.30°, the default
-//! 2.84° / 2.61° / 0.96° (fast rotation, trial 07: 11.21° → 3.36°; stationary magnet, trial 29:
-//! 15.52° → 2.51°; the fast-translation trials 16 and 18 lose about 1.5°). At the native rate
-//! the step model changes little (1.99° against VQF's 1.97°: native samples are not averages).
+//! 2.82° / 2.59° / 0.97° (fast rotation, trial 07: 11.21° → 3.55°; stationary magnet, trial 29:
+//! 15.52° → 2.44°; the fast-translation trials 16 and 18 lose about 1.5°). Natively it is VQF
+//! (1.97°, the reference's figure); with the coning term there it would read 1.973°, noise.
 //! Neither figure depends on tuned gains: τ_acc and τ_mag are the reference's, and a sweep
-//! (τ_acc 1…6 s × τ_mag 5…15 s) moves the 22 Hz mean by less than 0.6°.
+//! (τ_acc 1…6 s × τ_mag 5…15 s, with a lag of 0.5) moved the 22 Hz mean by less than 0.6°.
 //!
 //! `bioglove bench broad` runs these filters on BROAD: on the 14 developer trials Madgwick
 //! β = 0.106 gives mean total RMSEs of 4.35° (native rate) and 7.31° (22 Hz blocks), every trial
@@ -169,12 +172,12 @@ pub enum FilterConfig {
 }
 
 impl Default for FilterConfig {
-    /// VQF with the low-rate step model ([`FilterConfig::glove_default`]): the most accurate
-    /// filter here on BROAD at the glove's 22 Hz and on the simulator (figures in the
+    /// VQF for the glove's readings, one sample per step ([`FilterConfig::default_for_means_of`]
+    /// `1`): the most accurate filter here on BROAD and on the simulator (figures in the
     /// [module docs](self)). Madgwick, the thesis's filter, stays selectable as
-    /// [`FilterConfig::madgwick_default`], plain VQF as [`FilterConfig::vqf_default`].
+    /// [`FilterConfig::madgwick_default`].
     fn default() -> Self {
-        FilterConfig::glove_default()
+        FilterConfig::default_for_means_of(1)
     }
 }
 
@@ -223,15 +226,37 @@ impl FilterConfig {
         }
     }
 
-    /// The default: VQF with the reference's time constants and the [`StepModel`] for readings
-    /// averaged over each step (lag 0.5, coning term on).
-    pub const fn glove_default() -> Self {
+    /// The default filter for readings that are each the mean of `samples` sensor samples over
+    /// the step. One sample (the glove, which sends one instantaneous sample per step, and the
+    /// simulator) is VQF as published: its step model fits such readings. Averaged readings (a
+    /// source that low-passes by block means, such as BROAD's 22 Hz blocks) get the
+    /// [`StepModel`] for means: the lag of their mean time ([`StepModel::lag_of_means`], from
+    /// how they were formed, not a tuned gain) and the coning term of rate increments.
+    pub fn default_for_means_of(samples: usize) -> Self {
+        if samples <= 1 {
+            return FilterConfig::vqf_default();
+        }
         FilterConfig::Vqf {
             tau_acc: DEFAULT_VQF_TAU_ACC_S,
             tau_mag: DEFAULT_VQF_TAU_MAG_S,
-            lag: 0.5,
+            lag: StepModel::lag_of_means(samples),
             coning: true,
         }
+    }
+
+    /// [`FilterConfig::parse`], with `default` meaning [`FilterConfig::default_for_means_of`]
+    /// `samples` (named filters keep the gains they are given).
+    pub fn parse_for_means_of(
+        name: &str,
+        samples: usize,
+    ) -> Result<FilterConfig, ParseFilterError> {
+        let config = FilterConfig::parse(name)?;
+        let is_default = name.trim().eq_ignore_ascii_case("default");
+        Ok(if is_default {
+            FilterConfig::default_for_means_of(samples)
+        } else {
+            config
+        })
     }
 
     /// A fresh filter with this configuration.
@@ -498,13 +523,9 @@ mod tests {
             Ok(FilterConfig::Madgwick { beta: 0.106 })
         );
         assert_eq!(FilterConfig::parse("Default"), Ok(FilterConfig::default()));
-        // VQF with the step model is the default; Madgwick and Mahony stay selectable by name.
-        assert_eq!(FilterConfig::default(), FilterConfig::glove_default());
+        // VQF is the default; Madgwick and Mahony stay selectable by name.
+        assert_eq!(FilterConfig::default(), FilterConfig::vqf_default());
         assert_eq!(FilterConfig::default().name(), "vqf");
-        assert_eq!(
-            FilterConfig::parse("vqf:lag=0.5:coning=1"),
-            Ok(FilterConfig::default())
-        );
         assert_eq!(
             FilterConfig::parse("madgwick:0.08"),
             Ok(FilterConfig::Madgwick { beta: 0.08 })
@@ -547,6 +568,47 @@ mod tests {
                 coning: true,
             })
         );
+    }
+
+    #[test]
+    fn the_default_for_averaged_readings_lags_by_their_mean_time() {
+        assert_eq!(StepModel::lag_of_means(0), 0.0);
+        assert_eq!(StepModel::lag_of_means(1), 0.0);
+        assert_eq!(StepModel::lag_of_means(2), 0.25);
+        assert!((StepModel::lag_of_means(13) - 6.0 / 13.0).abs() < 1e-15);
+        assert_eq!(
+            FilterConfig::default_for_means_of(1),
+            FilterConfig::default()
+        );
+        assert_eq!(
+            FilterConfig::parse_for_means_of("default", 1),
+            Ok(FilterConfig::default())
+        );
+        let blocks = FilterConfig::parse_for_means_of(" Default ", 13).unwrap();
+        assert_eq!(
+            blocks,
+            FilterConfig::Vqf {
+                tau_acc: DEFAULT_VQF_TAU_ACC_S,
+                tau_mag: DEFAULT_VQF_TAU_MAG_S,
+                lag: 6.0 / 13.0,
+                coning: true,
+            }
+        );
+        // A named filter keeps what it is given, so plain VQF stays the reference's.
+        assert_eq!(
+            FilterConfig::parse_for_means_of("vqf", 13),
+            Ok(FilterConfig::vqf_default())
+        );
+        assert_eq!(
+            FilterConfig::parse_for_means_of("vqf:lag=0.2", 13).unwrap(),
+            FilterConfig::Vqf {
+                tau_acc: DEFAULT_VQF_TAU_ACC_S,
+                tau_mag: DEFAULT_VQF_TAU_MAG_S,
+                lag: 0.2,
+                coning: false,
+            }
+        );
+        assert!(FilterConfig::parse_for_means_of("default:1", 13).is_err());
     }
 
     #[test]

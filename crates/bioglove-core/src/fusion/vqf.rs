@@ -137,9 +137,11 @@ pub struct Vqf {
 /// taken for the end they are turned back by half the step's rotation, which VQF's heading and
 /// inclination corrections then follow. Two corrections for that:
 /// - `lag`: the accelerometer and magnetometer readings are turned forward by that fraction of
-///   the step's gyro rotation (0: readings at the step's end, VQF's own model; 0.5: readings
-///   averaged over the step) before the corrections;
-/// - `coning`: the rotation of the step is the mean rate times dt plus the classical coning
+///   the step's gyro rotation (0: readings at the step's end, VQF's own model and the glove's
+///   instantaneous samples; means of n evenly spaced samples: [`StepModel::lag_of_means`],
+///   about 0.5) before the corrections;
+/// - `coning`: for a gyro reading that is the mean rate over the step, so that rate × dt is the
+///   step's rate increment, the rotation of the step is that increment plus the classical coning
 ///   term `(1/12)·Δθ_prev × Δθ` (the second-order term of the rotation vector's differential
 ///   equation for a rate that changes linearly between two steps; P. G. Savage, "Strapdown
 ///   inertial navigation integration algorithm design part 1: attitude algorithms", J. Guidance,
@@ -151,6 +153,16 @@ pub struct StepModel {
     pub lag: f64,
     /// Whether to add the coning term to the gyro step.
     pub coning: bool,
+}
+
+impl StepModel {
+    /// The lag of readings that are each the mean of `samples` evenly spaced samples, the last
+    /// at the step's end: their mean time lies (n − 1)/2 sample periods before it, and a step is
+    /// n periods, so (n − 1)/(2n) of a step (0 for a single sample; 6/13 for BROAD's 22 Hz blocks).
+    pub fn lag_of_means(samples: usize) -> f64 {
+        let n = samples.max(1) as f64;
+        (n - 1.0) / (2.0 * n)
+    }
 }
 
 impl std::fmt::Debug for Vqf {
