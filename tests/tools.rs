@@ -277,7 +277,7 @@ fn tune_finds_a_planted_vqf_optimum() {
         &dir,
         "flexion_thumb_up",
         13,
-        "vqf:tau_acc=1.5:tau_mag=6:lag=0.5:coning=1",
+        "vqf:tau_acc=1.5:tau_mag=6",
         &[
             "--filter",
             "vqf",
