@@ -77,15 +77,16 @@ impl<'r> sqlx::FromRow<'r, AnyRow> for Evaluation {
     }
 }
 
-/// The quality columns (migration 0009), for `SELECT e.…`.
+/// The quality columns (migrations 0009 and 0010), for `SELECT e.…`.
 pub(crate) const QUALITY_COLUMNS: &str = "e.quality_field_rejected_share, \
     e.quality_relative_heading_held_share, e.quality_frames_dropped, \
     e.quality_frames_dropped_share, e.quality_mounting_calibrated, e.quality_heading_held_share, \
-    e.quality_angle_uncertainty_deg, e.quality_relative_heading_unconfirmed_share";
+    e.quality_angle_uncertainty_deg, e.quality_relative_heading_unconfirmed_share, \
+    e.quality_accelerometer_offset_share";
 
 /// The marks of a row with [`QUALITY_COLUMNS`]; `None` when it has none (they are written
-/// together, so the uncertainty stands for the set; only the unconfirmed share, which older
-/// clients do not send, can be NULL alone).
+/// together, so the uncertainty stands for the set; only the unconfirmed and accelerometer
+/// shares, which older clients do not send, can be NULL alone).
 pub(crate) fn quality_from_row(r: &AnyRow) -> Result<Option<Quality>, sqlx::Error> {
     if r.try_get::<Option<f64>, _>("quality_angle_uncertainty_deg")?
         .is_none()
@@ -98,6 +99,7 @@ pub(crate) fn quality_from_row(r: &AnyRow) -> Result<Option<Quality>, sqlx::Erro
         relative_heading_held_share: r.try_get("quality_relative_heading_held_share")?,
         relative_heading_unconfirmed_share: r
             .try_get("quality_relative_heading_unconfirmed_share")?,
+        accelerometer_offset_share: r.try_get("quality_accelerometer_offset_share")?,
         frames_dropped: frames.max(0) as u64,
         frames_dropped_share: r.try_get("quality_frames_dropped_share")?,
         mounting_calibrated: flag(r, "quality_mounting_calibrated")?,

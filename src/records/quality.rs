@@ -17,6 +17,10 @@ pub const RELATIVE_HEADING_HELD_DOUBT: f64 = 0.25;
 pub const RELATIVE_HEADING_UNCONFIRMED_DOUBT: f64 = 0.05;
 /// The pronation reference held (forearm near vertical) beyond this share of the poses.
 pub const HEADING_HELD_DOUBT: f64 = 0.25;
+/// An IMU's still gravity off 1 g beyond the warning for more than this share of the poses: the
+/// glove was switched on tilted and stayed so, not one odd still moment (a judgement, as the
+/// unconfirmed share's).
+pub const ACCELEROMETER_OFFSET_DOUBT: f64 = 0.05;
 /// Frames lost beyond this share: a poor Bluetooth link, where a short peak can be missed.
 pub const FRAMES_DROPPED_DOUBT: f64 = 0.05;
 /// An angle uncertainty beyond this: twice what an uncalibrated mounting alone contributes
@@ -103,6 +107,18 @@ pub fn lines(q: &Quality) -> Vec<MarkLine> {
             ),
         },
         MarkLine {
+            label: "Accelerometer offset (glove switched on tilted)",
+            value: match q.accelerometer_offset_share {
+                Some(v) => format!("{} of the poses", percent(v)),
+                None => "not recorded (older client)".into(),
+            },
+            doubt: doubt(
+                q.accelerometer_offset_share
+                    .is_some_and(|v| v > ACCELEROMETER_OFFSET_DOUBT),
+                "all angles may be off by a few degrees",
+            ),
+        },
+        MarkLine {
             label: "Frames lost",
             value: format!("{} ({})", q.frames_dropped, percent(q.frames_dropped_share)),
             doubt: doubt(
@@ -132,7 +148,7 @@ pub fn shown(q: Option<&Quality>) -> Option<Shown> {
 
 /// The quality columns of the CSV exports, in order, each with what it holds (the research
 /// archive's data dictionary). All are empty for an evaluation recorded without marks.
-pub const CSV_COLUMNS: [(&str, &str); 8] = [
+pub const CSV_COLUMNS: [(&str, &str); 9] = [
     (
         "quality_angle_uncertainty_deg",
         "estimated uncertainty (1 SD) of the wrist angles, degrees",
@@ -163,6 +179,11 @@ pub const CSV_COLUMNS: [(&str, &str); 8] = [
         "quality_frames_dropped_share",
         "share 0-1 of the expected frames that were lost",
     ),
+    (
+        "quality_accelerometer_offset_share",
+        "share 0-1 of the poses recorded while a still IMU read gravity more than 5 % off 1 g \
+         (the glove switched on tilted); empty when the client did not record it",
+    ),
 ];
 
 /// Writes the [`CSV_COLUMNS`] cells of `q` (empty cells without marks).
@@ -176,7 +197,8 @@ pub fn csv_cells(csv: &mut Csv, q: Option<&Quality>) {
                 .number(q.relative_heading_unconfirmed_share, 4)
                 .number(Some(q.heading_held_share), 4)
                 .int(Some(i64::try_from(q.frames_dropped).unwrap_or(i64::MAX)))
-                .number(Some(q.frames_dropped_share), 4);
+                .number(Some(q.frames_dropped_share), 4)
+                .number(q.accelerometer_offset_share, 4);
         }
         None => {
             for _ in CSV_COLUMNS {
@@ -195,6 +217,7 @@ mod tests {
             field_rejected_share: 0.12,
             relative_heading_held_share: 0.0,
             relative_heading_unconfirmed_share: Some(0.012),
+            accelerometer_offset_share: Some(0.0),
             frames_dropped: 3,
             frames_dropped_share: 0.0015,
             mounting_calibrated: true,
@@ -221,6 +244,7 @@ mod tests {
                 "Hand–forearm heading from the wrist model: 0 % of the poses",
                 "Hand–forearm heading unconfirmed: 1.2 % of the poses",
                 "Pronation reference held (vertical forearm): 0 % of the poses",
+                "Accelerometer offset (glove switched on tilted): 0 % of the poses",
                 "Frames lost: 3 (0.1 %)",
             ]
         );
@@ -228,6 +252,7 @@ mod tests {
             field_rejected_share: 0.21,
             relative_heading_held_share: 0.26,
             relative_heading_unconfirmed_share: Some(0.3),
+            accelerometer_offset_share: Some(0.4),
             frames_dropped: 80,
             frames_dropped_share: 0.051,
             mounting_calibrated: false,
@@ -235,7 +260,7 @@ mod tests {
             angle_uncertainty_deg: 10.5,
         };
         let s = shown(Some(&bad)).unwrap();
-        assert_eq!(s.doubts, 6, "every mark over its threshold");
+        assert_eq!(s.doubts, 7, "every mark over its threshold");
         assert_eq!(s.lines[1].value, "not done");
         assert_eq!(
             s.lines[4].doubt,
@@ -246,6 +271,7 @@ mod tests {
             field_rejected_share: FIELD_REJECTED_DOUBT,
             relative_heading_held_share: RELATIVE_HEADING_HELD_DOUBT,
             relative_heading_unconfirmed_share: Some(RELATIVE_HEADING_UNCONFIRMED_DOUBT),
+            accelerometer_offset_share: Some(ACCELEROMETER_OFFSET_DOUBT),
             frames_dropped_share: FRAMES_DROPPED_DOUBT,
             heading_held_share: HEADING_HELD_DOUBT,
             angle_uncertainty_deg: UNCERTAINTY_DOUBT_DEG,
@@ -255,11 +281,16 @@ mod tests {
         // Not recorded by an older client: said so, and not flagged.
         let old = Quality {
             relative_heading_unconfirmed_share: None,
+            accelerometer_offset_share: None,
             ..bad
         };
         let s = shown(Some(&old)).unwrap();
         assert_eq!(s.lines[4].value, "not recorded (older client)");
-        assert_eq!((s.lines[4].doubt, s.doubts), (None, 5));
+        assert_eq!(s.lines[6].value, "not recorded (older client)");
+        assert_eq!(
+            (s.lines[4].doubt, s.lines[6].doubt, s.doubts),
+            (None, None, 5)
+        );
         assert_eq!(shown(None), None);
         assert_eq!(percent(0.0), "0 %");
         assert_eq!(percent(0.5), "50 %");
@@ -274,6 +305,7 @@ mod tests {
             &mut csv,
             Some(&Quality {
                 relative_heading_unconfirmed_share: None,
+                accelerometer_offset_share: None,
                 ..clean()
             }),
         );
@@ -282,8 +314,11 @@ mod tests {
         csv.end_row();
         let text = csv.take();
         let lines: Vec<&str> = text.lines().collect();
-        assert_eq!(lines[0], "2.60,yes,0.1200,0.0000,0.0120,0.0000,3,0.0015");
-        assert_eq!(lines[1], "2.60,yes,0.1200,0.0000,,0.0000,3,0.0015");
+        assert_eq!(
+            lines[0],
+            "2.60,yes,0.1200,0.0000,0.0120,0.0000,3,0.0015,0.0000"
+        );
+        assert_eq!(lines[1], "2.60,yes,0.1200,0.0000,,0.0000,3,0.0015,");
         assert_eq!(lines[2], ",".repeat(CSV_COLUMNS.len() - 1));
     }
 }

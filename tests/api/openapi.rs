@@ -49,22 +49,22 @@ async fn the_openapi_document_matches_the_router() {
             "{field}: {quality}"
         );
     }
-    // The unconfirmed share is newer than the other marks: documented, 0–1, and optional.
-    let unconfirmed = &quality["properties"]["relative_heading_unconfirmed_share"];
-    assert_eq!(
-        (
-            unconfirmed["minimum"].as_f64(),
-            unconfirmed["maximum"].as_f64()
-        ),
-        (Some(0.0), Some(1.0)),
-        "{quality}"
-    );
+    // The unconfirmed and accelerometer shares are newer than the other marks: documented,
+    // 0–1, and optional.
     let required = quality["required"].as_array().unwrap();
     assert!(required.contains(&serde_json::json!("angle_uncertainty_deg")));
-    assert!(
-        !required.contains(&serde_json::json!("relative_heading_unconfirmed_share")),
-        "{quality}"
-    );
+    for newer in [
+        "relative_heading_unconfirmed_share",
+        "accelerometer_offset_share",
+    ] {
+        let share = &quality["properties"][newer];
+        assert_eq!(
+            (share["minimum"].as_f64(), share["maximum"].as_f64()),
+            (Some(0.0), Some(1.0)),
+            "{newer}: {quality}"
+        );
+        assert!(!required.contains(&serde_json::json!(newer)), "{quality}");
+    }
     let upload = &doc["components"]["schemas"]["EvaluationUpload"];
     assert!(upload["properties"].get("quality").is_some(), "{upload}");
     assert!(

@@ -14,6 +14,7 @@ pub fn marks() -> Value {
         "field_rejected_share": 0.123_456_789_012_345_6,
         "relative_heading_held_share": 0.05,
         "relative_heading_unconfirmed_share": 0.301_234_567_890_123_4,
+        "accelerometer_offset_share": 0.071_234_567_890_123_4,
         "frames_dropped": 17,
         "frames_dropped_share": 0.0021,
         "mounting_calibrated": false,
@@ -54,6 +55,19 @@ async fn quality_marks_are_stored_returned_and_part_of_the_retry(app: &TestApp) 
         1,
         "the unconfirmed share in its column"
     );
+    assert_eq!(
+        count(
+            app,
+            &format!(
+                "SELECT COUNT(*) FROM evaluations WHERE client_uuid = '{uuid}' \
+                 AND quality_accelerometer_offset_share > 0.0712 \
+                 AND quality_accelerometer_offset_share < 0.0713"
+            )
+        )
+        .await,
+        1,
+        "the accelerometer share in its column"
+    );
     // The list has them too.
     let list = api.get("/api/v1/evaluations?patient=Q-1").await.json();
     assert_eq!(list["items"][0]["quality"], marks());
@@ -68,11 +82,16 @@ async fn quality_marks_are_stored_returned_and_part_of_the_retry(app: &TestApp) 
     api.json("POST", "/api/v1/evaluations", &other)
         .await
         .problem(409, "conflict");
-    let mut unconfirmed = up.clone();
-    unconfirmed["quality"]["relative_heading_unconfirmed_share"] = json!(0.0);
-    api.json("POST", "/api/v1/evaluations", &unconfirmed)
-        .await
-        .problem(409, "conflict");
+    for newer in [
+        "relative_heading_unconfirmed_share",
+        "accelerometer_offset_share",
+    ] {
+        let mut changed = up.clone();
+        changed["quality"][newer] = json!(0.0);
+        api.json("POST", "/api/v1/evaluations", &changed)
+            .await
+            .problem(409, "conflict");
+    }
     let mut without = up.clone();
     without.as_object_mut().unwrap().remove("quality");
     api.json("POST", "/api/v1/evaluations", &without)
@@ -98,15 +117,17 @@ async fn quality_marks_are_stored_returned_and_part_of_the_retry(app: &TestApp) 
         .await
         .problem(409, "conflict");
 
-    // A client older than the unconfirmed share sends the other marks without it: stored, and
-    // returned, without it (not recorded, not 0); its retry is the same evaluation, and adding
-    // the share on a retry is a conflict.
+    // A client older than the unconfirmed and accelerometer shares sends the other marks
+    // without them: stored, and returned, without them (not recorded, not 0); its retry is the
+    // same evaluation, and adding a share on a retry is a conflict.
     let mut older = upload("Q-3");
     older["quality"] = marks();
-    older["quality"]
-        .as_object_mut()
-        .unwrap()
-        .remove("relative_heading_unconfirmed_share");
+    for newer in [
+        "relative_heading_unconfirmed_share",
+        "accelerometer_offset_share",
+    ] {
+        older["quality"].as_object_mut().unwrap().remove(newer);
+    }
     let r = api.json("POST", "/api/v1/evaluations", &older).await;
     assert_eq!(r.status, 201, "{}", String::from_utf8_lossy(&r.bytes));
     assert_eq!(r.json()["quality"], older["quality"]);
@@ -121,16 +142,22 @@ async fn quality_marks_are_stored_returned_and_part_of_the_retry(app: &TestApp) 
         api.json("POST", "/api/v1/evaluations", &older).await.status,
         200
     );
-    let mut added = older.clone();
-    added["quality"]["relative_heading_unconfirmed_share"] = json!(0.0);
-    api.json("POST", "/api/v1/evaluations", &added)
-        .await
-        .problem(409, "conflict");
+    for newer in [
+        "relative_heading_unconfirmed_share",
+        "accelerometer_offset_share",
+    ] {
+        let mut added = older.clone();
+        added["quality"][newer] = json!(0.0);
+        api.json("POST", "/api/v1/evaluations", &added)
+            .await
+            .problem(409, "conflict");
+    }
     assert_eq!(
         count(
             app,
             "SELECT COUNT(*) FROM evaluations WHERE quality_angle_uncertainty_deg IS NOT NULL \
-             AND quality_relative_heading_unconfirmed_share IS NULL"
+             AND quality_relative_heading_unconfirmed_share IS NULL \
+             AND quality_accelerometer_offset_share IS NULL"
         )
         .await,
         1
@@ -165,6 +192,8 @@ async fn invalid_quality_marks_are_refused_and_store_nothing(app: &TestApp) {
         ("relative_heading_held_share", json!(-0.01)),
         ("relative_heading_unconfirmed_share", json!(1.01)),
         ("relative_heading_unconfirmed_share", json!(-0.5)),
+        ("accelerometer_offset_share", json!(1.5)),
+        ("accelerometer_offset_share", json!(-0.001)),
         ("frames_dropped_share", json!(2)),
         ("heading_held_share", json!(1.000_001)),
         ("angle_uncertainty_deg", json!(180.5)),
@@ -206,6 +235,10 @@ async fn invalid_quality_marks_are_refused_and_store_nothing(app: &TestApp) {
         (
             with("relative_heading_unconfirmed_share", json!("0.3")),
             "relative_heading_unconfirmed_share",
+        ),
+        (
+            with("accelerometer_offset_share", json!(true)),
+            "accelerometer_offset_share",
         ),
         (missing, "angle_uncertainty_deg"),
         (unknown, "unknown field `score`"),

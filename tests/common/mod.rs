@@ -449,7 +449,8 @@ pub async fn set_quality(db: &Db, id: i64, q: &bioglove_wire::Quality) {
          quality_relative_heading_held_share = $2, quality_frames_dropped = $3, \
          quality_frames_dropped_share = $4, quality_mounting_calibrated = $5, \
          quality_heading_held_share = $6, quality_angle_uncertainty_deg = $7, \
-         quality_relative_heading_unconfirmed_share = $8 WHERE id = $9",
+         quality_relative_heading_unconfirmed_share = $8, \
+         quality_accelerometer_offset_share = $9 WHERE id = $10",
     )
     .bind(q.field_rejected_share)
     .bind(q.relative_heading_held_share)
@@ -459,6 +460,7 @@ pub async fn set_quality(db: &Db, id: i64, q: &bioglove_wire::Quality) {
     .bind(q.heading_held_share)
     .bind(q.angle_uncertainty_deg)
     .bind(q.relative_heading_unconfirmed_share)
+    .bind(q.accelerometer_offset_share)
     .bind(id)
     .execute(db.pool())
     .await
@@ -471,6 +473,7 @@ pub fn clean_quality(angle_uncertainty_deg: f64) -> bioglove_wire::Quality {
         field_rejected_share: 0.02,
         relative_heading_held_share: 0.0,
         relative_heading_unconfirmed_share: Some(0.0),
+        accelerometer_offset_share: Some(0.0),
         frames_dropped: 2,
         frames_dropped_share: 0.0008,
         mounting_calibrated: true,

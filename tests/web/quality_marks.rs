@@ -57,14 +57,15 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
     let mut a1 = app.client();
     a1.sign_in("a1", PW).await;
     // A disturbed recording: the field rejected a third of the time, the hand–forearm heading
-    // unconfirmed for 30 % of the poses, 6 % of the frames lost.
+    // unconfirmed for 30 % of the poses, an accelerometer off 1 g at rest for 40 % of them (the
+    // glove switched on tilted), 6 % of the frames lost.
     let disturbed = upload_with(
         app,
         &mut a1,
         "QM-1",
         json!({
             "field_rejected_share": 0.34, "relative_heading_held_share": 0.1,
-            "relative_heading_unconfirmed_share": 0.3, "frames_dropped": 240, "frames_dropped_share": 0.06, "mounting_calibrated": false,
+            "relative_heading_unconfirmed_share": 0.3, "accelerometer_offset_share": 0.4, "frames_dropped": 240, "frames_dropped_share": 0.06, "mounting_calibrated": false,
             "heading_held_share": 0.0, "angle_uncertainty_deg": 6.2
         }),
     )
@@ -95,11 +96,13 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
             "<td>10 % of the poses</td><td></td>",
             "<tr class=\"doubt\"><th scope=\"row\">Hand–forearm heading unconfirmed</th><td>30 % of the poses</td>",
             "</span> flexion and deviation may be far off</strong>",
-            "3 of 7 marks flagged: check before relying on the angles.",
+            "<tr class=\"doubt\"><th scope=\"row\">Accelerometer offset (glove switched on tilted)</th><td>40 % of the poses</td>",
+            "</span> all angles may be off by a few degrees</strong>",
+            "4 of 8 marks flagged: check before relying on the angles.",
         ] {
             assert!(q.contains(shown), "{path}: {shown:?} in {q}");
         }
-        assert_eq!(q.matches("<tr class=\"doubt\">").count(), 3, "{path}: {q}");
+        assert_eq!(q.matches("<tr class=\"doubt\">").count(), 4, "{path}: {q}");
         // Beside the angles: the marks follow the maxima.
         let (maxima, marks) = (
             page.body.find("61.5").unwrap(),
@@ -128,17 +131,24 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
     );
     assert!(!q.contains("doubt"), "{q}");
 
-    // A client older than the unconfirmed share: that mark says so, unflagged; the others show.
+    // A client older than the unconfirmed and accelerometer shares: those marks say so,
+    // unflagged; the others show.
     let mut older = serde_json::to_value(clean_quality(1.4)).unwrap();
-    older
-        .as_object_mut()
-        .unwrap()
-        .remove("relative_heading_unconfirmed_share");
+    for newer in [
+        "relative_heading_unconfirmed_share",
+        "accelerometer_offset_share",
+    ] {
+        older.as_object_mut().unwrap().remove(newer);
+    }
     let older = upload_with(app, &mut a1, "QM-3", older).await;
     let page = a1.get(&format!("/evaluations/{older}")).await;
     let q = marks_section(&page.body);
     assert!(
         q.contains("<th scope=\"row\">Hand–forearm heading unconfirmed</th><td>not recorded (older client)</td><td></td>"),
+        "{q}"
+    );
+    assert!(
+        q.contains("<th scope=\"row\">Accelerometer offset (glove switched on tilted)</th><td>not recorded (older client)</td><td></td>"),
         "{q}"
     );
     assert!(q.contains("(estimated, 1 SD)</th><td>± 1°</td>"), "{q}");
@@ -328,6 +338,7 @@ async fn the_exports_carry_the_quality_columns(app: &TestApp) {
             mounting_calibrated: false,
             angle_uncertainty_deg: 5.099,
             relative_heading_unconfirmed_share: Some(0.125),
+            accelerometer_offset_share: Some(0.0625),
             ..clean_quality(1.0)
         },
     )
@@ -341,6 +352,7 @@ async fn the_exports_carry_the_quality_columns(app: &TestApp) {
         ("quality_heading_held_share", "0.0000"),
         ("quality_frames_dropped", "7"),
         ("quality_frames_dropped_share", "0.0035"),
+        ("quality_accelerometer_offset_share", "0.0625"),
     ];
     let mut a1 = app.client();
     a1.sign_in("a1", PW).await;

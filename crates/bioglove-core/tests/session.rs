@@ -1035,10 +1035,23 @@ fn a_glove_switched_on_far_from_level_is_told_to_be_switched_on_again() {
     assert_eq!(imu, ImuId::Arm);
     // Level again, it reads (−sin 25°, 0, 2 − cos 25°): 1.17 g.
     assert_eq!(strength_off_pct, 17);
+    // The evaluation carries it: the poses after the first still window (a window is a few
+    // loops), and a larger uncertainty than the same evaluation from a level glove.
+    let tilted = s.quality();
+    assert!(
+        tilted.accelerometer_offset_share > 0.5 && tilted.accelerometer_offset_share < 1.0,
+        "{tilted:?}"
+    );
     // A glove that was level says nothing.
     let mut level = session(limb, placement, AngleMethod::Anatomical);
     feed(&mut level, &stream(limb, placement, &poses));
     assert!(offset_warnings(&level).is_empty());
+    let level = level.quality();
+    assert_eq!(level.accelerometer_offset_share, 0.0);
+    assert!(
+        tilted.angle_uncertainty_deg > level.angle_uncertainty_deg,
+        "{tilted:?} {level:?}"
+    );
 }
 
 #[test]

@@ -28,6 +28,12 @@ pub struct Quality {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 1.0))]
     pub relative_heading_unconfirmed_share: Option<f64>,
+    /// Share of the wrist poses recorded while an IMU held still read gravity more than 5 % off
+    /// 1 g, 0–1: the glove was switched on far from level, and the tilt, so the angles, may be
+    /// off by a few degrees. Absent from clients older than this mark: not recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(feature = "openapi", schema(minimum = 0.0, maximum = 1.0))]
+    pub accelerometer_offset_share: Option<f64>,
     /// Frames lost, a count.
     pub frames_dropped: u64,
     /// Share of the expected frames that were lost, 0–1.
@@ -47,6 +53,7 @@ impl From<QualityMarks> for Quality {
             field_rejected_share: q.field_rejected_share,
             relative_heading_held_share: q.relative_heading_held_share,
             relative_heading_unconfirmed_share: Some(q.relative_heading_unconfirmed_share),
+            accelerometer_offset_share: Some(q.accelerometer_offset_share),
             frames_dropped: q.frames_dropped,
             frames_dropped_share: q.frames_dropped_share,
             mounting_calibrated: q.mounting_calibrated,
@@ -78,12 +85,19 @@ impl Quality {
         ] {
             check(field, share(v), "must be a share between 0 and 1".into());
         }
-        if let Some(v) = self.relative_heading_unconfirmed_share {
-            check(
+        for (field, v) in [
+            (
                 "relative_heading_unconfirmed_share",
-                share(v),
-                "must be a share between 0 and 1".into(),
-            );
+                self.relative_heading_unconfirmed_share,
+            ),
+            (
+                "accelerometer_offset_share",
+                self.accelerometer_offset_share,
+            ),
+        ] {
+            if let Some(v) = v {
+                check(field, share(v), "must be a share between 0 and 1".into());
+            }
         }
         check(
             "frames_dropped",
@@ -119,6 +133,7 @@ mod tests {
             field_rejected_share: 0.12,
             relative_heading_held_share: 0.05,
             relative_heading_unconfirmed_share: Some(0.3),
+            accelerometer_offset_share: Some(0.02),
             frames_dropped: 3,
             frames_dropped_share: 0.001,
             mounting_calibrated: false,
@@ -138,6 +153,7 @@ mod tests {
             field_rejected_share: 1.0,
             relative_heading_held_share: 0.0,
             relative_heading_unconfirmed_share: Some(1.0),
+            accelerometer_offset_share: Some(0.0),
             frames_dropped: MAX_FRAMES_DROPPED,
             frames_dropped_share: 1.0,
             heading_held_share: 1.0,
@@ -149,6 +165,7 @@ mod tests {
             field_rejected_share: 1.01,
             relative_heading_held_share: f64::NAN,
             relative_heading_unconfirmed_share: Some(-0.01),
+            accelerometer_offset_share: Some(1.5),
             frames_dropped: MAX_FRAMES_DROPPED + 1,
             frames_dropped_share: -0.1,
             heading_held_share: f64::INFINITY,
@@ -161,6 +178,7 @@ mod tests {
                 "quality.field_rejected_share",
                 "quality.relative_heading_held_share",
                 "quality.relative_heading_unconfirmed_share",
+                "quality.accelerometer_offset_share",
                 "quality.frames_dropped",
                 "quality.frames_dropped_share",
                 "quality.heading_held_share",
@@ -178,18 +196,28 @@ mod tests {
                 ..good()
             };
             assert_eq!(failing(&q), ["quality.relative_heading_unconfirmed_share"]);
+            let q = Quality {
+                accelerometer_offset_share: Some(v),
+                ..good()
+            };
+            assert_eq!(failing(&q), ["quality.accelerometer_offset_share"]);
         }
     }
 
     #[test]
-    fn an_older_clients_marks_without_the_unconfirmed_share_read_as_not_recorded() {
+    fn an_older_clients_marks_without_the_newer_shares_read_as_not_recorded() {
         let mut json = serde_json::to_value(good()).unwrap();
         assert_eq!(json["relative_heading_unconfirmed_share"], 0.3);
-        json.as_object_mut()
-            .unwrap()
-            .remove("relative_heading_unconfirmed_share");
+        assert_eq!(json["accelerometer_offset_share"], 0.02);
+        for newer in [
+            "relative_heading_unconfirmed_share",
+            "accelerometer_offset_share",
+        ] {
+            json.as_object_mut().unwrap().remove(newer);
+        }
         let old: Quality = serde_json::from_value(json.clone()).unwrap();
         assert_eq!(old.relative_heading_unconfirmed_share, None);
+        assert_eq!(old.accelerometer_offset_share, None);
         assert!(failing(&old).is_empty());
         // Written back as it came, so a retry compares equal.
         assert_eq!(serde_json::to_value(old).unwrap(), json);

@@ -1039,6 +1039,11 @@ mod tests {
                 json["quality"]["relative_heading_unconfirmed_share"].as_f64(),
                 Some(core.relative_heading_unconfirmed_share)
             );
+            // So is the accelerometer share.
+            assert_eq!(
+                json["quality"]["accelerometer_offset_share"].as_f64(),
+                Some(core.accelerometer_offset_share)
+            );
             marks.push(q);
         }
         assert_eq!(marks[0].frames_dropped, 0);

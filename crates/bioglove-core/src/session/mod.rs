@@ -526,6 +526,12 @@ impl EvaluationSession {
         if !anatomical.pronation_reliable() {
             self.quality.heading_held_pairs += 1;
         }
+        if ImuId::BOTH
+            .iter()
+            .any(|&imu| self.accel_offset_beyond_warning_g(imu).is_some())
+        {
+            self.quality.accel_offset_pairs += 1;
+        }
         self.last_segments = Some(segments);
         self.last_anatomical = Some(anatomical);
         self.last_thesis = Some(thesis);
@@ -719,9 +725,7 @@ impl EvaluationSession {
             }
         }
         for imu in ImuId::BOTH {
-            if let Some(e) = self.trackers[imu.index()].still_strength_error_g()
-                && e.abs() > GRAVITY_WARNING_G
-            {
+            if let Some(e) = self.accel_offset_beyond_warning_g(imu) {
                 out.push(Warning::AccelerometerOffset {
                     imu,
                     strength_off_pct: (100.0 * e).round() as i64,
@@ -748,6 +752,14 @@ impl EvaluationSession {
     /// guard: their relative heading is the magnetometers' and counts as trusted.
     pub fn relative_heading_trusted(&self) -> bool {
         !self.heading_guard.is_started() || self.heading_guard.is_confirmed()
+    }
+
+    /// How far the IMU's latest still gravity was from 1 g after the offset estimate, g, when
+    /// beyond [`GRAVITY_WARNING_G`] ([`Warning::AccelerometerOffset`]).
+    fn accel_offset_beyond_warning_g(&self, imu: ImuId) -> Option<f64> {
+        self.trackers[imu.index()]
+            .still_strength_error_g()
+            .filter(|e| e.abs() > GRAVITY_WARNING_G)
     }
 
     /// Counters since the start.

@@ -19,6 +19,13 @@ pub struct QualityMarks {
     /// any amount. Absent in marks recorded before it existed (read as 0).
     #[serde(default)]
     pub relative_heading_unconfirmed_share: f64,
+    /// Share of the measured wrist poses recorded while an IMU held still read gravity more than
+    /// [`super::GRAVITY_WARNING_G`] off 1 g after the session's offset estimate (the page's
+    /// [`super::Warning::AccelerometerOffset`]), 0…1: the glove was switched on far from level,
+    /// its at-rest calibration took the tilt for an offset, and that IMU's tilt, and so the
+    /// angles, may be off by a few degrees. Absent in marks recorded before it existed (read as 0).
+    #[serde(default)]
+    pub accelerometer_offset_share: f64,
     /// Frames of one IMU lost between two of the other (the glove sends hand, arm, hand, …).
     pub frames_dropped: u64,
     /// Share of the frames expected that were lost, 0…1.
@@ -52,6 +59,8 @@ pub(crate) struct QualityCounts {
     pub guard_held_pairs: u64,
     /// Of which with the relative heading not yet confirmed.
     pub guard_unconfirmed_pairs: u64,
+    /// Of which recorded while an IMU's still gravity was off 1 g beyond the warning.
+    pub accel_offset_pairs: u64,
     /// Longest run of rejected magnetometer readings of one IMU, seconds.
     pub longest_rejection_s: f64,
 }
@@ -73,11 +82,17 @@ pub const HELD_HEADING_DEG: f64 = 10.0;
 /// disturbed field can be off by up to 180°; 30° is the order of the errors seen in
 /// `bench startup` before confirmation.
 pub const UNCONFIRMED_RELATIVE_HEADING_DEG: f64 = 30.0;
+/// Added (in quadrature) for wrist angles measured with an accelerometer offset beyond the
+/// warning, degrees, scaled by the share of poses where that happened: a still gravity 5 % off
+/// 1 g means an offset of at least 50 mg, whose part across gravity tilts the IMU by up to
+/// asin(0.05) ≈ 3°.
+pub const ACCELEROMETER_OFFSET_DEG: f64 = 3.0;
 
 /// An a-priori estimate of the angle uncertainty from the counts: the independent sources
 /// (base accuracy, an uncalibrated mounting, gyro drift over the longest rejected-field run, a
 /// held pronation heading weighted by its share, an unconfirmed relative heading weighted by its
-/// share, and lost frames weighted by theirs) added in
+/// share, an accelerometer offset beyond the warning weighted by its share, and lost frames
+/// weighted by theirs) added in
 /// quadrature. It is a figure to compare evaluations by, not a measured error.
 pub(crate) fn angle_uncertainty_deg(counts: &QualityCounts, mounting_calibrated: bool) -> f64 {
     let mounting = if mounting_calibrated {
@@ -89,6 +104,7 @@ pub(crate) fn angle_uncertainty_deg(counts: &QualityCounts, mounting_calibrated:
     let held = HELD_HEADING_DEG * share(counts.heading_held_pairs, counts.pairs);
     let unconfirmed =
         UNCONFIRMED_RELATIVE_HEADING_DEG * share(counts.guard_unconfirmed_pairs, counts.pairs);
+    let accel_offset = ACCELEROMETER_OFFSET_DEG * share(counts.accel_offset_pairs, counts.pairs);
     // A lost frame is a missed pose, not a wrong one; many of them mean a poor link whose
     // variable steps cost the filters accuracy.
     let dropped = BASE_UNCERTAINTY_DEG * share(counts.frames_dropped, counts.frames) * 10.0;
@@ -98,6 +114,7 @@ pub(crate) fn angle_uncertainty_deg(counts: &QualityCounts, mounting_calibrated:
         drift,
         held,
         unconfirmed,
+        accel_offset,
         dropped,
     ]
     .iter()
@@ -121,6 +138,7 @@ impl QualityMarks {
             field_rejected_share: share(counts.mag_rejected, counts.mag_readings),
             relative_heading_held_share: share(counts.guard_held_pairs, counts.pairs),
             relative_heading_unconfirmed_share: share(counts.guard_unconfirmed_pairs, counts.pairs),
+            accelerometer_offset_share: share(counts.accel_offset_pairs, counts.pairs),
             frames_dropped: counts.frames_dropped,
             frames_dropped_share: share(
                 counts.frames_dropped,
@@ -158,6 +176,13 @@ mod tests {
             ..clean
         };
         let m = QualityMarks::from_counts(&disturbed, true);
+        let tilted = QualityCounts {
+            accel_offset_pairs: 250,
+            ..clean
+        };
+        let t = QualityMarks::from_counts(&tilted, true);
+        assert_eq!(t.accelerometer_offset_share, 0.5);
+        assert!(t.angle_uncertainty_deg > calibrated.angle_uncertainty_deg + 0.5);
         assert_eq!(m.field_rejected_share, 0.25);
         assert_eq!(m.heading_held_share, 0.2);
         assert_eq!(m.frames_dropped, 10);
@@ -168,6 +193,8 @@ mod tests {
         for key in [
             "field_rejected_share",
             "relative_heading_held_share",
+            "relative_heading_unconfirmed_share",
+            "accelerometer_offset_share",
             "frames_dropped",
             "frames_dropped_share",
             "mounting_calibrated",
