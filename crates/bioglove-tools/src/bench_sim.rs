@@ -194,6 +194,9 @@ pub struct BenchSimArgs {
     /// The glove's loop and link timing.
     #[arg(long, value_enum, default_value = "glove")]
     pub timing: TimingArg,
+    /// The loop rate, Hz (the glove's is about 22; other IMUs run at 40 or more).
+    #[arg(long, default_value_t = Timing::GLOVE.rate_hz)]
+    pub rate_hz: f64,
     /// Leave the accelerometer readings as the glove sends them (no offset estimated from still
     /// poses), for comparison.
     #[arg(long)]
@@ -298,9 +301,12 @@ pub fn run_one(
         placement,
         scenario_disturbances: false,
         sensor: args.sensors.model(),
-        timing: match args.timing {
-            TimingArg::Glove => Timing::GLOVE,
-            TimingArg::Ideal => Timing::IDEAL,
+        timing: Timing {
+            rate_hz: args.rate_hz,
+            ..match args.timing {
+                TimingArg::Glove => Timing::GLOVE,
+                TimingArg::Ideal => Timing::IDEAL,
+            }
         },
         ..SimConfig::default()
     };
@@ -708,6 +714,7 @@ mod tests {
             threads: Some(1),
             sensors: SensorsArg::Mpu9250,
             timing: TimingArg::Glove,
+            rate_hz: Timing::GLOVE.rate_hz,
             no_accel_offset: false,
         }
     }
@@ -748,6 +755,14 @@ mod tests {
         assert!(ideal < 0.1, "{ideal}°");
         let text = summary_text(&bench(&a).unwrap(), true);
         assert!(text.contains("| rest seed 2 | ideal | default |"), "{text}");
+        // Another loop rate: as many seconds scored, in proportionally more samples, and the
+        // ideal sensors still exact.
+        let samples = |a: &BenchSimArgs| bench(a).unwrap().results[0].samples as f64;
+        let at_22 = samples(&a);
+        a.rate_hz = 40.0;
+        let ratio = samples(&a) / at_22;
+        assert!((ratio - 40.0 / 22.0).abs() < 0.02, "{ratio}");
+        assert!(worst_static(&a) < 0.1);
     }
 
     #[test]

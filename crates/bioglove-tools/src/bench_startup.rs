@@ -25,7 +25,7 @@ use bioglove_core::fusion::FilterConfig;
 use bioglove_core::session::{EvaluationSession, EvaluationSetup};
 use bioglove_core::{ImuId, Limb, Placement};
 use bioglove_sim::rng::SimRng;
-use bioglove_sim::{MagneticDisturbance, Scenario, SimConfig, simulate};
+use bioglove_sim::{MagneticDisturbance, Scenario, SimConfig, Timing, simulate};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 
@@ -63,6 +63,9 @@ pub struct BenchStartupArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// The glove's loop rate, Hz (its own is about 22; other IMUs run at 40 or more).
+    #[arg(long, default_value_t = Timing::GLOVE.rate_hz)]
+    pub rate_hz: f64,
 }
 
 /// What was drawn for one case.
@@ -152,7 +155,7 @@ pub fn draw_case(seed: u64, scenarios: &[Scenario], index: usize) -> Case {
     }
 }
 
-fn sim_config(case: &Case, duration_s: f64) -> SimConfig {
+fn sim_config(case: &Case, duration_s: f64, rate_hz: f64) -> SimConfig {
     // At full strength before the first frame: its approach ends at 0 s.
     let hold_s = match case.leaves_at_s {
         Some(t) => t,
@@ -163,6 +166,10 @@ fn sim_config(case: &Case, duration_s: f64) -> SimConfig {
         limb: Limb::Right,
         placement: Placement::Top,
         scenario_disturbances: false,
+        timing: Timing {
+            rate_hz,
+            ..Timing::GLOVE
+        },
         disturbances: vec![MagneticDisturbance {
             imu: ImuId::Hand,
             start_s: -case.ramp_s,
@@ -181,8 +188,9 @@ fn run_case(
     case: &Case,
     scenario: &Scenario,
     filters: &[(String, FilterConfig)],
+    rate_hz: f64,
 ) -> anyhow::Result<Vec<CaseResult>> {
-    let config = sim_config(case, scenario.duration_s);
+    let config = sim_config(case, scenario.duration_s, rate_hz);
     let sim = simulate(scenario, &config).with_context(|| format!("simulating case {index}"))?;
     let mut out = Vec::new();
     for (name, filter) in filters {
@@ -271,7 +279,13 @@ pub fn bench(args: &BenchStartupArgs) -> anyhow::Result<StartupReport> {
         bail!("--threads must be at least 1");
     }
     let results = parallel_map(cases.len(), threads, "bench startup", |i| {
-        run_case(i, &cases[i], by_name[cases[i].scenario.as_str()], &filters)
+        run_case(
+            i,
+            &cases[i],
+            by_name[cases[i].scenario.as_str()],
+            &filters,
+            args.rate_hz,
+        )
     });
     let mut rows = Vec::new();
     for r in results {
