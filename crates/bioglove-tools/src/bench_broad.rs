@@ -242,7 +242,7 @@ pub fn run_filter(
         let gyro_dps = trial.gyr[k] * (180.0 / std::f64::consts::PI);
         let mag_mg = trial.mag[k] * 10.0;
         let mag = if options.mag_gate {
-            gate.check(&mag_mg).ok().map(|()| mag_mg)
+            gate.check(&mag_mg, trial.ts_s).ok().map(|()| mag_mg)
         } else {
             Some(mag_mg)
         };

@@ -108,9 +108,13 @@ pub struct MagContext {
 /// the reference norm. The reference starts unset; the first reading whose norm lies in the
 /// plausible geomagnetic range [`MagGate::MIN_NORM_MG`]…[`MagGate::MAX_NORM_MG`] sets it, and
 /// accepted readings then track it with a slow running mean, so a calibration that leaves the
-/// norm at, say, 420 mG instead of 480 mG is followed. When readings have been rejected
-/// [`MagGate::RESEED_AFTER`] times in a row with a plausible norm, the field is taken to have
+/// norm at, say, 420 mG instead of 480 mG is followed. When readings have been rejected for
+/// [`MagGate::RESEED_AFTER_S`] in a row with a plausible norm, the field is taken to have
 /// changed for good (another room) and the reference restarts from the current reading.
+///
+/// Durations are in seconds and counted in readings of the rate the gate sees (a running mean
+/// of the steps it is given), so a glove or an IMU at 40 Hz or 286 Hz waits as long as the
+/// glove's 22 Hz.
 ///
 /// **Full test** ([`MagGate::check_in_context`], what [`ImuTracker`] uses): a 300 mG object
 /// beside the sensor can turn the field by 20° and change its strength by less than 25%, and the
@@ -118,23 +122,24 @@ pub struct MagContext {
 /// - the norm within the tighter [`MagGate::NORM_TOLERANCE`];
 /// - the dip (the field's angle below the horizontal, which the Earth fixes for a place whatever
 ///   the sensor's orientation) within [`MagGate::DIP_TOLERANCE_DEG`] of a reference dip. The
-///   reference is the mean of the first [`MagGate::DIP_SEED_READINGS`] accepted dips (about a
-///   second: the estimate has settled by then), then a slow running mean like the norm's;
+///   reference is the mean of the accepted dips of the first [`MagGate::DIP_SEED_S`] (the
+///   estimate has settled by then), then a slow running mean like the norm's;
 /// - the heading innovation within [`MagGate::HEADING_TOLERANCE_DEG`]: this catches the start of
 ///   an approach, where the field has turned horizontally but the dip and norm have barely moved.
 ///
 /// Recovery: a rejection run is ended by re-seeding (norm and dip references restart from the
 /// current reading, and the innovation test pauses until the filter's heading has come back
 /// within half the tolerance). Without news from the other IMU that happens after
-/// [`MagGate::RESEED_AFTER`] rejections in a row. When the other IMU's latest reading disagrees
-/// with this one (strength or dip differ by more than half the tolerances), the disturbance is
-/// local and re-seeding waits for [`MagGate::RESEED_LOCAL_AFTER`] instead.
+/// [`MagGate::RESEED_AFTER_S`] of rejections in a row. When the other IMU's latest reading
+/// disagrees with this one (strength or dip differ by more than half the tolerances), the
+/// disturbance is local and re-seeding waits for [`MagGate::RESEED_LOCAL_AFTER_S`] instead.
 ///
 /// The trade-off: while readings are rejected the heading comes from the gyro alone and drifts
 /// with its bias (a few degrees per minute after calibration); re-seeding too early lets a lasting
 /// local disturbance drag the heading, too late keeps a glove that moved to another room on the
 /// gyro. A disturbance that both IMUs see alike, such as another room, is re-seeded after
-/// [`MagGate::RESEED_AFTER`]; one that only one IMU sees after [`MagGate::RESEED_LOCAL_AFTER`].
+/// [`MagGate::RESEED_AFTER_S`]; one that only one IMU sees after
+/// [`MagGate::RESEED_LOCAL_AFTER_S`].
 ///
 /// The innovation tolerance is a compromise measured both ways: on the simulator's
 /// `magnetic_disturbance` condition (300 mG near the hand) a tighter one catches more of the
@@ -155,6 +160,8 @@ pub struct MagGate {
     consecutive_rejections: u32,
     rejections: u64,
     last_rejection: Option<MagRejection>,
+    /// Running mean of the steps between readings, s; `None` before the first usable one.
+    period_s: Option<f64>,
 }
 
 impl MagGate {
@@ -171,16 +178,18 @@ impl MagGate {
     pub const DIP_TOLERANCE_DEG: f64 = 10.0;
     /// Accepted heading innovation, degrees.
     pub const HEADING_TOLERANCE_DEG: f64 = 10.0;
-    /// Accepted readings whose mean dip seeds the dip reference (≈ 1 s at 22 Hz).
-    pub const DIP_SEED_READINGS: u32 = 22;
-    /// Weight of a new accepted norm in the running reference (≈ 100-sample memory).
-    pub const SMOOTHING: f64 = 0.01;
-    /// Consecutive rejections after which the reference restarts (≈ 5 s at 22 Hz).
-    pub const RESEED_AFTER: u32 = 110;
-    /// Consecutive rejections after which the reference restarts while the other IMU disagrees
-    /// (≈ 5 min at 22 Hz: longer than an evaluation, so a disturbance that stays near one IMU
-    /// for all of it is never taken for the room's field).
-    pub const RESEED_LOCAL_AFTER: u32 = 6600;
+    /// Time over which accepted dips seed the dip reference, s.
+    pub const DIP_SEED_S: f64 = 1.0;
+    /// Memory of the running norm and dip references, s (a weight of 1 % per reading at 22 Hz).
+    pub const REFERENCE_MEMORY_S: f64 = 100.0 / 22.0;
+    /// Rejections in a row after which the reference restarts, s.
+    pub const RESEED_AFTER_S: f64 = 5.0;
+    /// Rejections in a row after which the reference restarts while the other IMU disagrees, s
+    /// (5 min: longer than an evaluation, so a disturbance that stays near one IMU for all of it
+    /// is never taken for the room's field).
+    pub const RESEED_LOCAL_AFTER_S: f64 = 300.0;
+    /// The step assumed before the gate has seen one: the glove's loop, s.
+    pub const GLOVE_PERIOD_S: f64 = 1.0 / 22.0;
     /// A component at or above this fraction of full scale counts as saturated.
     pub const SATURATION_FRACTION: f64 = 0.99;
 
@@ -196,11 +205,37 @@ impl MagGate {
             consecutive_rejections: 0,
             rejections: 0,
             last_rejection: None,
+            period_s: None,
         }
     }
 
-    /// Norm-only test: checks one reading and updates the reference; `Ok` means use it.
-    pub fn check(&mut self, mag_mg: &Vector3<f64>) -> Result<(), MagRejection> {
+    /// How many readings at the rate seen so far make `seconds` (at least one).
+    pub fn readings_in(&self, seconds: f64) -> u32 {
+        let period = self.period_s.unwrap_or(Self::GLOVE_PERIOD_S);
+        (seconds / period).round().clamp(1.0, f64::from(u32::MAX)) as u32
+    }
+
+    /// Takes the step before a reading into the running period (steps beyond [`MAX_DT_S`] are
+    /// gaps, not the rate).
+    fn note_step(&mut self, dt_s: f64) {
+        if !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= MAX_DT_S) {
+            return;
+        }
+        self.period_s = Some(match self.period_s {
+            Some(p) => p + 0.01 * (dt_s - p),
+            None => dt_s,
+        });
+    }
+
+    /// Weight of a new reading in the running references.
+    fn smoothing(&self) -> f64 {
+        (self.period_s.unwrap_or(Self::GLOVE_PERIOD_S) / Self::REFERENCE_MEMORY_S).min(1.0)
+    }
+
+    /// Norm-only test: checks one reading, `dt_s` after the previous one, and updates the
+    /// reference; `Ok` means use it.
+    pub fn check(&mut self, mag_mg: &Vector3<f64>, dt_s: f64) -> Result<(), MagRejection> {
+        self.note_step(dt_s);
         let verdict = self.classify(mag_mg);
         match verdict {
             Ok(()) => {
@@ -211,7 +246,7 @@ impl MagGate {
                 self.count_rejection(reason);
                 let n = mag_mg.norm();
                 if reason == MagRejection::NormOutOfRange
-                    && self.consecutive_rejections >= Self::RESEED_AFTER
+                    && self.consecutive_rejections >= self.readings_in(Self::RESEED_AFTER_S)
                     && (Self::MIN_NORM_MG..=Self::MAX_NORM_MG).contains(&n)
                 {
                     // Restart on this reading; it is used from the next one on.
@@ -224,12 +259,15 @@ impl MagGate {
     }
 
     /// Full test (norm, dip, heading innovation, recovery informed by the other IMU; see the type's
-    /// doc): checks one reading and updates the references; `Ok` means use it.
+    /// doc): checks one reading, `dt_s` after the previous one, and updates the references; `Ok`
+    /// means use it.
     pub fn check_in_context(
         &mut self,
         mag_mg: &Vector3<f64>,
         context: &MagContext,
+        dt_s: f64,
     ) -> Result<(), MagRejection> {
+        self.note_step(dt_s);
         let verdict = self.classify_full(mag_mg, context);
         let observation = MagObservation::new(mag_mg, context.up_sensor.as_ref());
         match verdict {
@@ -265,11 +303,11 @@ impl MagGate {
                 // Half the tolerances: the end of a disturbance's withdrawal, still a few degrees
                 // off, must not become the new reference.
                 let local = context.peer.is_some_and(|p| !o.agrees_within(&p, 0.5));
-                let limit = if local {
-                    Self::RESEED_LOCAL_AFTER
+                let limit = self.readings_in(if local {
+                    Self::RESEED_LOCAL_AFTER_S
                 } else {
-                    Self::RESEED_AFTER
-                };
+                    Self::RESEED_AFTER_S
+                });
                 if self.consecutive_rejections >= limit {
                     // Restart on this reading; it is used from the next one on.
                     self.reference_norm_mg = Some(o.norm_mg);
@@ -285,19 +323,20 @@ impl MagGate {
     }
 
     fn track_norm(&mut self, n: f64) {
+        let w = self.smoothing();
         self.reference_norm_mg = Some(match self.reference_norm_mg {
-            Some(r) => r + Self::SMOOTHING * (n - r),
+            Some(r) => r + w * (n - r),
             None => n,
         });
     }
 
     fn track_dip(&mut self, dip_deg: f64) {
         match self.reference_dip_deg {
-            Some(r) => self.reference_dip_deg = Some(r + Self::SMOOTHING * (dip_deg - r)),
+            Some(r) => self.reference_dip_deg = Some(r + self.smoothing() * (dip_deg - r)),
             None => {
                 self.dip_seed_sum_deg += dip_deg;
                 self.dip_seed_count += 1;
-                if self.dip_seed_count >= Self::DIP_SEED_READINGS {
+                if self.dip_seed_count >= self.readings_in(Self::DIP_SEED_S) {
                     self.reference_dip_deg =
                         Some(self.dip_seed_sum_deg / f64::from(self.dip_seed_count));
                 }
@@ -536,7 +575,7 @@ impl ImuTracker {
         self.last_observation = MagObservation::new(&mag, context.up_sensor.as_ref());
         let mag = self
             .gate
-            .check_in_context(&mag, &context)
+            .check_in_context(&mag, &context, dt)
             .ok()
             .map(|()| mag);
         if long_gap
@@ -759,45 +798,48 @@ impl ImuTracker {
 mod tests {
     use super::*;
 
+    /// The glove's step.
+    const DT: f64 = 1.0 / 22.0;
+
     #[test]
     fn gate_accepts_earth_field_and_rejects_the_rest() {
         let mut g = MagGate::new(48_000.0);
-        assert_eq!(g.check(&Vector3::zeros()), Err(MagRejection::Zero));
+        assert_eq!(g.check(&Vector3::zeros(), DT), Err(MagRejection::Zero));
         assert_eq!(
-            g.check(&Vector3::new(f64::NAN, 1.0, 1.0)),
+            g.check(&Vector3::new(f64::NAN, 1.0, 1.0), DT),
             Err(MagRejection::Zero)
         );
         assert_eq!(
-            g.check(&Vector3::new(48_000.0, 0.0, 0.0)),
+            g.check(&Vector3::new(48_000.0, 0.0, 0.0), DT),
             Err(MagRejection::Saturated)
         );
         // 50 mG: too weak to be the Earth's field, cannot seed the reference.
         assert_eq!(
-            g.check(&Vector3::new(50.0, 0.0, 0.0)),
+            g.check(&Vector3::new(50.0, 0.0, 0.0), DT),
             Err(MagRejection::NormOutOfRange)
         );
         assert!(g.reference_norm_mg().is_none());
-        assert_eq!(g.check(&Vector3::new(300.0, 0.0, -400.0)), Ok(()));
+        assert_eq!(g.check(&Vector3::new(300.0, 0.0, -400.0), DT), Ok(()));
         assert_eq!(g.reference_norm_mg(), Some(500.0));
         // A magnet nearby doubles the norm.
         assert_eq!(
-            g.check(&Vector3::new(600.0, 0.0, -800.0)),
+            g.check(&Vector3::new(600.0, 0.0, -800.0), DT),
             Err(MagRejection::NormOutOfRange)
         );
-        assert_eq!(g.check(&Vector3::new(0.0, 450.0, -200.0)), Ok(()));
+        assert_eq!(g.check(&Vector3::new(0.0, 450.0, -200.0), DT), Ok(()));
         assert_eq!(g.rejections(), 5);
     }
 
     #[test]
     fn gate_reseeds_after_a_lasting_change() {
         let mut g = MagGate::new(48_000.0);
-        assert_eq!(g.check(&Vector3::new(500.0, 0.0, 0.0)), Ok(()));
+        assert_eq!(g.check(&Vector3::new(500.0, 0.0, 0.0), DT), Ok(()));
         let moved = Vector3::new(0.0, 900.0, 0.0);
-        for _ in 0..MagGate::RESEED_AFTER {
-            assert_eq!(g.check(&moved), Err(MagRejection::NormOutOfRange));
+        for _ in 0..g.readings_in(MagGate::RESEED_AFTER_S) {
+            assert_eq!(g.check(&moved, DT), Err(MagRejection::NormOutOfRange));
         }
         assert_eq!(g.reference_norm_mg(), Some(900.0));
-        assert_eq!(g.check(&moved), Ok(()));
+        assert_eq!(g.check(&moved, DT), Ok(()));
     }
 
     /// A 480 mG field with 60° dip seen by a sensor lying flat (up = +z), turned about the
@@ -836,29 +878,59 @@ mod tests {
     }
 
     #[test]
+    fn gate_durations_are_seconds_whatever_the_rate() {
+        // At 40 Hz a lasting change is re-seeded after 5 s as at 22 Hz: 200 readings, not 110.
+        let mut g = MagGate::new(48_000.0);
+        assert_eq!(g.check(&Vector3::new(500.0, 0.0, 0.0), 0.025), Ok(()));
+        assert_eq!(g.readings_in(MagGate::RESEED_AFTER_S), 200);
+        let moved = Vector3::new(0.0, 900.0, 0.0);
+        for _ in 0..199 {
+            assert_eq!(g.check(&moved, 0.025), Err(MagRejection::NormOutOfRange));
+        }
+        assert_eq!(
+            g.reference_norm_mg(),
+            Some(500.0),
+            "not yet after 110 readings"
+        );
+        assert_eq!(g.check(&moved, 0.025), Err(MagRejection::NormOutOfRange));
+        assert_eq!(g.reference_norm_mg(), Some(900.0));
+        // A gap is not the rate; nonsense steps leave it alone.
+        for dt in [2.0, f64::NAN, -1.0, 0.0] {
+            g.check(&moved, dt).unwrap();
+        }
+        assert_eq!(g.readings_in(1.0), 40);
+    }
+
+    #[test]
     fn full_test_rejects_a_turned_field_of_unchanged_strength() {
         let mut g = MagGate::new(48_000.0);
-        for k in 0..MagGate::DIP_SEED_READINGS {
+        for k in 0..g.readings_in(MagGate::DIP_SEED_S) {
             // A little noise on the dip while the reference is seeded.
             let dip = 60.0 + if k % 2 == 0 { 0.5 } else { -0.5 };
-            assert_eq!(g.check_in_context(&field(dip, 0.0), &flat(None)), Ok(()));
+            assert_eq!(
+                g.check_in_context(&field(dip, 0.0), &flat(None), DT),
+                Ok(())
+            );
         }
         assert!((g.reference_dip_deg().unwrap() - 60.0).abs() < 1e-9);
         // Same strength, heading unchanged, dip 15° off: only the dip test sees it, and the
         // norm-only test would let it through.
         let turned = field(45.0, 0.0);
         assert_eq!(
-            g.check_in_context(&turned, &flat(None)),
+            g.check_in_context(&turned, &flat(None), DT),
             Err(MagRejection::DipOutOfRange)
         );
-        assert_eq!(g.clone().check(&turned), Ok(()));
+        assert_eq!(g.clone().check(&turned, DT), Ok(()));
         assert_eq!(g.last_rejection(), Some(MagRejection::DipOutOfRange));
         // Within the tolerance it is used.
-        assert_eq!(g.check_in_context(&field(55.0, 0.0), &flat(None)), Ok(()));
+        assert_eq!(
+            g.check_in_context(&field(55.0, 0.0), &flat(None), DT),
+            Ok(())
+        );
         // A 20% stronger field passes the norm-only band but not the tighter one.
         let stronger = field(60.0, 0.0) * 1.2;
         assert_eq!(
-            g.check_in_context(&stronger, &flat(None)),
+            g.check_in_context(&stronger, &flat(None), DT),
             Err(MagRejection::NormOutOfRange)
         );
         // The heading innovation test.
@@ -867,7 +939,7 @@ mod tests {
             ..flat(None)
         };
         assert_eq!(
-            g.check_in_context(&field(60.0, 25.0), &context),
+            g.check_in_context(&field(60.0, 25.0), &context, DT),
             Err(MagRejection::HeadingInnovation)
         );
         assert_eq!(g.rejections(), 3);
@@ -877,8 +949,11 @@ mod tests {
     #[test]
     fn full_test_reseeds_early_when_the_other_imu_agrees_and_late_when_it_does_not() {
         let seed = |g: &mut MagGate| {
-            for _ in 0..MagGate::DIP_SEED_READINGS {
-                assert_eq!(g.check_in_context(&field(60.0, 0.0), &flat(None)), Ok(()));
+            for _ in 0..g.readings_in(MagGate::DIP_SEED_S) {
+                assert_eq!(
+                    g.check_in_context(&field(60.0, 0.0), &flat(None), DT),
+                    Ok(())
+                );
             }
         };
         let moved = field(40.0, 0.0);
@@ -888,43 +963,43 @@ mod tests {
         // Another room: both IMUs see the new dip, the reference restarts after RESEED_AFTER.
         let mut g = MagGate::new(48_000.0);
         seed(&mut g);
-        for _ in 0..MagGate::RESEED_AFTER {
+        for _ in 0..g.readings_in(MagGate::RESEED_AFTER_S) {
             assert_eq!(
-                g.check_in_context(&moved, &flat(moved_seen)),
+                g.check_in_context(&moved, &flat(moved_seen), DT),
                 Err(MagRejection::DipOutOfRange)
             );
         }
         assert!((g.reference_dip_deg().unwrap() - 40.0).abs() < 1e-9);
-        assert_eq!(g.check_in_context(&moved, &flat(moved_seen)), Ok(()));
+        assert_eq!(g.check_in_context(&moved, &flat(moved_seen), DT), Ok(()));
 
         // A local disturbance: the other IMU still sees the old field; the gate holds out.
         let mut g = MagGate::new(48_000.0);
         seed(&mut g);
-        for _ in 0..MagGate::RESEED_LOCAL_AFTER - 1 {
+        for _ in 0..g.readings_in(MagGate::RESEED_LOCAL_AFTER_S) - 1 {
             assert_eq!(
-                g.check_in_context(&moved, &flat(still_seen)),
+                g.check_in_context(&moved, &flat(still_seen), DT),
                 Err(MagRejection::DipOutOfRange)
             );
         }
         assert!((g.reference_dip_deg().unwrap() - 60.0).abs() < 1e-9);
         // ...but not for ever.
-        assert!(g.check_in_context(&moved, &flat(still_seen)).is_err());
+        assert!(g.check_in_context(&moved, &flat(still_seen), DT).is_err());
         assert!((g.reference_dip_deg().unwrap() - 40.0).abs() < 1e-9);
-        assert_eq!(g.check_in_context(&moved, &flat(still_seen)), Ok(()));
+        assert_eq!(g.check_in_context(&moved, &flat(still_seen), DT), Ok(()));
 
         // After a re-seed the innovation test waits until the heading has come back.
         let drifted = MagContext {
             heading_innovation_deg: Some(30.0),
             ..flat(None)
         };
-        assert_eq!(g.check_in_context(&moved, &drifted), Ok(()));
+        assert_eq!(g.check_in_context(&moved, &drifted, DT), Ok(()));
         let settled = MagContext {
             heading_innovation_deg: Some(2.0),
             ..flat(None)
         };
-        assert_eq!(g.check_in_context(&moved, &settled), Ok(()));
+        assert_eq!(g.check_in_context(&moved, &settled, DT), Ok(()));
         assert_eq!(
-            g.check_in_context(&moved, &drifted),
+            g.check_in_context(&moved, &drifted, DT),
             Err(MagRejection::HeadingInnovation)
         );
     }
