@@ -960,7 +960,7 @@ mod tests {
         let moved_seen = MagObservation::new(&moved, Some(&Vector3::z()));
         let still_seen = MagObservation::new(&field(60.0, 0.0), Some(&Vector3::z()));
 
-        // Another room: both IMUs see the new dip, the reference restarts after RESEED_AFTER.
+        // Another room: both IMUs see the new dip, the reference restarts after RESEED_AFTER_S.
         let mut g = MagGate::new(48_000.0);
         seed(&mut g);
         for _ in 0..g.readings_in(MagGate::RESEED_AFTER_S) {
