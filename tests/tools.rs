@@ -686,9 +686,9 @@ fn bench_sim_json_has_the_documented_shape_and_the_default_method_wins_with_a_ve
     ]);
     let report = json(&out);
     let rows = report["results"].as_array().unwrap();
-    // 2 scenarios × 8 conditions × 2 methods × 3 movements (both start thumb-up with a straight
+    // 2 scenarios × 9 conditions × 2 methods × 3 movements (both start thumb-up with a straight
     // wrist, so the neutral can be captured).
-    assert_eq!(rows.len(), 96);
+    assert_eq!(rows.len(), 108);
     for r in rows {
         for key in [
             "scenario",
@@ -726,6 +726,7 @@ fn bench_sim_json_has_the_documented_shape_and_the_default_method_wins_with_a_ve
             "disturbance_slow",
             "disturbance_sudden",
             "ideal",
+            "inhomogeneous_field",
             "magnetic_disturbance",
             "misaligned",
             "misaligned_calibrated",

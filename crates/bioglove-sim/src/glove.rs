@@ -23,7 +23,7 @@ use bioglove_core::{DeviceProfile, ImuId, Limb, Placement};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::kinematics::{Body, BodyGeometry, EarthField, MagneticDisturbance};
+use crate::kinematics::{Body, BodyGeometry, EarthField, MagneticDipole, MagneticDisturbance};
 use crate::rng::SimRng;
 use crate::scenario::{Motion, RigidityExpectation, Scenario};
 use crate::sensor::{Drift, ImuErrors, Reading, SensorModel, ideal_reading, measure, rests_z_down};
@@ -101,6 +101,9 @@ pub struct SimConfig {
     pub disturbances: Vec<MagneticDisturbance>,
     /// Whether to keep the scenario's own disturbances.
     pub scenario_disturbances: bool,
+    /// Magnetised objects fixed in the room (both IMUs feel them, each by its position).
+    #[serde(default)]
+    pub dipoles: Vec<MagneticDipole>,
     /// Sensor errors and noise.
     pub sensor: SensorModel,
     /// Loop and link timing.
@@ -129,6 +132,7 @@ impl Default for SimConfig {
             field: EarthField::DEFAULT,
             disturbances: Vec::new(),
             scenario_disturbances: true,
+            dipoles: Vec::new(),
             sensor: SensorModel::MPU9250,
             timing: Timing::GLOVE,
             profile: DeviceProfile::GLOVE,
@@ -235,6 +239,16 @@ impl SimConfig {
         };
         if !self.disturbances.iter().all(d_ok) {
             return bad("disturbances must be finite");
+        }
+        let dipole_ok = |d: &MagneticDipole| {
+            d.position_m
+                .iter()
+                .chain(d.moment_direction.iter())
+                .chain([d.axial_mg_at_10cm].iter())
+                .all(|x| x.is_finite())
+        };
+        if !self.dipoles.iter().all(dipole_ok) {
+            return bad("dipoles must be finite");
         }
         Ok(())
     }
@@ -545,6 +559,7 @@ impl VirtualGlove {
         }
         body.disturbances
             .extend(config.disturbances.iter().copied());
+        body.dipoles.clone_from(&config.dipoles);
         let errors = [ImuId::Hand, ImuId::Arm].map(|imu| {
             let mut rng = SimRng::stream(seed, &format!("errors-{imu:?}"));
             ImuErrors::draw(

@@ -194,6 +194,37 @@ impl MagneticDisturbance {
     }
 }
 
+/// A magnetised object fixed in the room beside the limb (the edge of a steel table, an
+/// instrument tray, a motor): a magnetic dipole. Its field falls with the cube of the distance,
+/// so the two IMUs feel different fields, and each feels its own change as the limb moves.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MagneticDipole {
+    /// Position in earth (NWU) axes relative to the elbow, metres.
+    pub position_m: [f64; 3],
+    /// Direction of the dipole moment in earth (NWU) axes (need not be unit length).
+    pub moment_direction: [f64; 3],
+    /// Strength: the field on the moment's axis 10 cm from the dipole, mG.
+    pub axial_mg_at_10cm: f64,
+}
+
+impl MagneticDipole {
+    /// The field at `point_m` (earth axes relative to the elbow), mG:
+    /// `k/r³ · (3 (u·r̂) r̂ − u)` with `k` from [`MagneticDipole::axial_mg_at_10cm`]. Zero within
+    /// a millimetre of the dipole (inside the object, where no sensor can be).
+    pub fn field_mg(&self, point_m: &Vector3<f64>) -> Vector3<f64> {
+        let r = point_m - Vector3::from(self.position_m);
+        let d = r.norm();
+        match Unit::try_new(Vector3::from(self.moment_direction), 1e-12) {
+            Some(u) if d > 1e-3 => {
+                let k = self.axial_mg_at_10cm * 0.1f64.powi(3) / 2.0;
+                let r_hat = r / d;
+                (3.0 * u.dot(&r_hat) * r_hat - u.into_inner()) * (k / d.powi(3))
+            }
+            _ => Vector3::zeros(),
+        }
+    }
+}
+
 /// Segment lengths and where the IMUs sit on them, metres.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BodyGeometry {
@@ -259,6 +290,8 @@ pub struct Body {
     pub field: EarthField,
     /// Local disturbances.
     pub disturbances: Vec<MagneticDisturbance>,
+    /// Magnetised objects fixed in the room.
+    pub dipoles: Vec<MagneticDipole>,
 }
 
 /// Step of the central differences for rates, seconds.
@@ -286,6 +319,7 @@ impl Body {
             geometry,
             field,
             disturbances: Vec::new(),
+            dipoles: Vec::new(),
         }
     }
 
@@ -339,6 +373,9 @@ impl Body {
                 if d.imu.index() == i {
                     field += d.earth_mg(t_s);
                 }
+            }
+            for d in &self.dipoles {
+                field += d.field_mg(&x0[i]);
             }
             let inv = q[i].inverse();
             SensorTruth {

@@ -40,6 +40,6 @@ pub use glove::{
     Notification, SimConfig, SimError, Simulation, Timing, TruthRow, VirtualGlove, simulate,
     truth_csv,
 };
-pub use kinematics::{BodyGeometry, EarthField, MagneticDisturbance, Pose};
+pub use kinematics::{BodyGeometry, EarthField, MagneticDipole, MagneticDisturbance, Pose};
 pub use scenario::{Motion, RigidityExpectation, Scenario, ScenarioInfo, Track};
 pub use sensor::{Reading, SensorModel};

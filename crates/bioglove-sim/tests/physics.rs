@@ -4,7 +4,7 @@
 use approx::assert_relative_eq;
 use bioglove_core::{ImuId, Limb, Placement};
 use bioglove_sim::kinematics::{Body, limb_sign};
-use bioglove_sim::{BodyGeometry, EarthField, Scenario, SimConfig, simulate};
+use bioglove_sim::{BodyGeometry, EarthField, MagneticDipole, Scenario, SimConfig, simulate};
 use nalgebra::{UnitQuaternion, Vector3};
 
 fn body(limb: Limb, placement: Placement) -> Body {
@@ -218,4 +218,69 @@ fn metal_instrument_disturbs_only_the_hand_field() {
     let extra = earth - EarthField::DEFAULT.earth_mg();
     let d = Vector3::new(0.3, 1.0, 0.2).normalize() * 300.0;
     assert_relative_eq!(extra, d, epsilon = 1e-6);
+}
+
+#[test]
+fn a_dipole_beside_the_limb_falls_with_the_cube_and_reaches_each_imu_by_its_position() {
+    let dipole = MagneticDipole {
+        position_m: [0.0, 0.0, 0.0],
+        moment_direction: [0.0, 0.0, 2.0],
+        axial_mg_at_10cm: 300.0,
+    };
+    // On the axis: along the moment, 300 mG at 10 cm, an eighth at 20 cm.
+    assert_relative_eq!(
+        dipole.field_mg(&Vector3::new(0.0, 0.0, 0.1)),
+        Vector3::new(0.0, 0.0, 300.0),
+        epsilon = 1e-9
+    );
+    assert_relative_eq!(
+        dipole.field_mg(&Vector3::new(0.0, 0.0, -0.2)),
+        Vector3::new(0.0, 0.0, 37.5),
+        epsilon = 1e-9
+    );
+    // Beside it: against the moment, half as strong.
+    assert_relative_eq!(
+        dipole.field_mg(&Vector3::new(0.1, 0.0, 0.0)),
+        Vector3::new(0.0, 0.0, -150.0),
+        epsilon = 1e-9
+    );
+    assert_eq!(dipole.field_mg(&Vector3::zeros()), Vector3::zeros());
+
+    // 10 cm below the hand IMU at rest: the hand reads the dipole, the forearm IMU a little.
+    let scenario = Scenario::by_name("rest").unwrap();
+    let mut b = body(Limb::Right, Placement::Top);
+    let motion = scenario.motion.clone();
+    let pose_at = |t: f64| motion.pose(t);
+    let [hand, _] = b.positions(&pose_at(2.0));
+    b.dipoles.push(MagneticDipole {
+        position_m: (hand - Vector3::new(0.0, 0.0, 0.1)).into(),
+        ..dipole
+    });
+    let earth = EarthField::DEFAULT.earth_mg();
+    let extra = b
+        .truth_at(&pose_at, 2.0)
+        .map(|s| (s.q * s.field_mg - earth).norm());
+    let (hand_extra, arm_extra) = (extra[ImuId::Hand.index()], extra[ImuId::Arm.index()]);
+    assert!((hand_extra - 300.0).abs() < 1e-6, "{hand_extra}");
+    assert!(
+        arm_extra > 1.0 && arm_extra < 0.2 * hand_extra,
+        "{arm_extra}"
+    );
+
+    // A simulation carries it into the readings; a non-finite one is refused.
+    let config = SimConfig {
+        dipoles: b.dipoles.clone(),
+        ..SimConfig::ideal(3)
+    };
+    let with = simulate(&scenario, &config).unwrap();
+    let without = simulate(&scenario, &SimConfig::ideal(3)).unwrap();
+    assert_ne!(with.notifications, without.notifications);
+    let bad = SimConfig {
+        dipoles: vec![MagneticDipole {
+            axial_mg_at_10cm: f64::NAN,
+            ..dipole
+        }],
+        ..SimConfig::ideal(3)
+    };
+    assert!(simulate(&scenario, &bad).is_err());
 }

@@ -24,9 +24,13 @@ use bioglove_core::fusion::FilterConfig;
 use bioglove_core::session::{EvaluationSession, EvaluationSetup, MountingProcedure};
 use bioglove_core::wrist::WristAngles;
 use bioglove_core::{ImuId, Limb, Placement};
-use bioglove_sim::kinematics::random_misalignment;
+use bioglove_sim::kinematics::{Body, random_misalignment};
+use bioglove_sim::rng::SimRng;
 use bioglove_sim::scenario::{CALIBRATION_LEAD_S, LEAD_IN_S};
-use bioglove_sim::{MagneticDisturbance, Scenario, SensorModel, SimConfig, Timing, simulate};
+use bioglove_sim::{
+    MagneticDipole, MagneticDisturbance, Scenario, SensorModel, SimConfig, Timing, simulate,
+};
+use nalgebra::Vector3;
 use serde::Serialize;
 
 use crate::args::{LimbArg, PlacementArg};
@@ -78,7 +82,20 @@ pub enum Condition {
     /// its start and its result used from its end, and the trackers carry on into the scenario,
     /// as in an evaluation. Scored on the scenario only.
     MisalignedCalibrated,
+    /// A magnetised object fixed beside the limb from the start (a magnetic dipole
+    /// [`DIPOLE_DISTANCE_M`] from where the hand IMU starts, below it or level with it and away
+    /// from the forearm, its moment in a random direction), adding half the Earth's field there:
+    /// both
+    /// IMUs feel it, each by its own position, and the field the hand feels changes in strength
+    /// and direction as it moves (a third as strong 10 cm further away, three times 10 cm closer).
+    InhomogeneousField,
 }
+
+/// Distance of the `inhomogeneous_field` condition's dipole from the hand IMU's starting
+/// position, metres.
+pub const DIPOLE_DISTANCE_M: f64 = 0.3;
+/// Random places drawn for that dipole, of which the one farthest from the forearm IMU is taken.
+const DIPOLE_CANDIDATES: usize = 8;
 
 /// Directions (earth frame, NWU) of the added field of the `disturbance_*` conditions: along and
 /// against each axis and four oblique ones, so that the library as a whole sees every kind
@@ -99,6 +116,49 @@ pub const DISTURBANCE_DIRECTIONS: [[f64; 3]; 10] = [
 /// Strength of the `disturbance_*` conditions' field, mG: half of the simulator's 480 mG.
 pub const HALF_FIELD_MG: f64 = 240.0;
 
+/// The `inhomogeneous_field` condition's dipole for a scenario and seed: [`DIPOLE_DISTANCE_M`]
+/// from the hand IMU's starting position in a random direction below or level with it and away
+/// from the forearm, its moment in a random direction, adding [`HALF_FIELD_MG`] there.
+pub fn dipole_beside_the_hand(
+    config: &SimConfig,
+    scenario: &Scenario,
+    seed: u64,
+) -> MagneticDipole {
+    let body = Body::new(
+        config.limb,
+        config.placement,
+        config.misalignment_deg,
+        config.geometry,
+        config.field,
+    );
+    let [hand, arm] = body.positions(&scenario.motion.resolve(seed).pose(0.0));
+    let mut rng = SimRng::stream(seed, &format!("dipole-{}", scenario.name));
+    let mut unit = || loop {
+        let v = Vector3::new(rng.normal(), rng.normal(), rng.normal());
+        if v.norm() > 1e-6 {
+            break v.normalize();
+        }
+    };
+    // Below or level with the hand, and the farthest from the forearm IMU of a few random
+    // places, so that it is the hand's disturbance more than the forearm's.
+    let position = (0..DIPOLE_CANDIDATES)
+        .map(|_| {
+            let v = unit();
+            hand + DIPOLE_DISTANCE_M * Vector3::new(v.x, v.y, -v.z.abs())
+        })
+        .max_by(|a, b| (a - arm).norm().total_cmp(&(b - arm).norm()))
+        .unwrap_or(hand - DIPOLE_DISTANCE_M * Vector3::z());
+    let mut dipole = MagneticDipole {
+        position_m: position.into(),
+        moment_direction: unit().into(),
+        axial_mg_at_10cm: 1.0,
+    };
+    // The field is linear in the strength: scale the unit one to half the Earth's at the hand.
+    let unit_field = dipole.field_mg(&hand).norm();
+    dipole.axial_mg_at_10cm = HALF_FIELD_MG / unit_field;
+    dipole
+}
+
 /// The direction a scenario gets in the `disturbance_*` conditions (from its name, so that the
 /// choice does not depend on which scenarios run).
 pub fn disturbance_direction(scenario: &str) -> [f64; 3] {
@@ -112,7 +172,7 @@ pub fn disturbance_direction(scenario: &str) -> [f64; 3] {
 
 impl Condition {
     /// All conditions.
-    pub const ALL: [Condition; 8] = [
+    pub const ALL: [Condition; 9] = [
         Condition::Ideal,
         Condition::Misaligned,
         Condition::MagneticDisturbance,
@@ -121,6 +181,7 @@ impl Condition {
         Condition::DisturbanceSlow,
         Condition::DisturbanceAtStart,
         Condition::MisalignedCalibrated,
+        Condition::InhomogeneousField,
     ];
 
     /// The name in the report.
@@ -134,6 +195,7 @@ impl Condition {
             Condition::DisturbanceSlow => "disturbance_slow",
             Condition::DisturbanceAtStart => "disturbance_at_start",
             Condition::MisalignedCalibrated => "misaligned_calibrated",
+            Condition::InhomogeneousField => "inhomogeneous_field",
         }
     }
 }
@@ -360,6 +422,11 @@ pub fn run_one(
                 peak_mg: HALF_FIELD_MG,
                 direction_earth: disturbance_direction(&scenario.name),
             });
+        }
+        Condition::InhomogeneousField => {
+            config
+                .dipoles
+                .push(dipole_beside_the_hand(&config, scenario, seed));
         }
     }
     // The calibrated condition records the procedure first, in the same session, as a
@@ -866,6 +933,40 @@ mod tests {
         assert!(over_target(&row(Some(1.1), 1.0)));
         assert!(over_target(&row(None, 2.1)));
         assert!(over_target(&row(None, f64::NAN)));
+    }
+
+    #[test]
+    fn the_inhomogeneous_field_adds_half_the_earths_at_the_hand_and_less_at_the_forearm() {
+        let config = SimConfig::default();
+        let mut directions = Vec::new();
+        for name in ["rest", "flexion_thumb_up", "pronation_vertical"] {
+            let scenario = Scenario::by_name(name).unwrap();
+            for seed in 1..=3 {
+                let dipole = dipole_beside_the_hand(&config, &scenario, seed);
+                assert_eq!(dipole, dipole_beside_the_hand(&config, &scenario, seed));
+                let body = Body::new(
+                    config.limb,
+                    config.placement,
+                    config.misalignment_deg,
+                    config.geometry,
+                    config.field,
+                );
+                let [hand, arm] = body.positions(&scenario.motion.resolve(seed).pose(0.0));
+                let at = |p: &Vector3<f64>| dipole.field_mg(p).norm();
+                assert!((at(&hand) - HALF_FIELD_MG).abs() < 1e-6, "{name} {seed}");
+                assert!(at(&arm) < at(&hand), "{name} {seed}: {}", at(&arm));
+                let offset = Vector3::from(dipole.position_m) - hand;
+                assert!((offset.norm() - DIPOLE_DISTANCE_M).abs() < 1e-9);
+                assert!(offset.z <= 0.0, "below or level with the hand");
+                directions.push(dipole.moment_direction);
+            }
+        }
+        directions.dedup();
+        assert_eq!(
+            directions.len(),
+            9,
+            "a moment of its own per scenario and seed"
+        );
     }
 
     #[test]
