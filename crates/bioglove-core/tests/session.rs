@@ -956,9 +956,9 @@ fn wrist_errors(
 fn accelerometer_offsets_are_found_from_still_poses_and_taken_off() {
     let (limb, placement) = (Limb::Right, Placement::Top);
     // Holds of 2 s in poses that point each IMU's axes different ways, the moves between them
-    // 1 s; then 22 s of ulnar deviation, palm down, where the offsets tilt the IMUs by about 2°
-    // and, through the field's dip, turn their relative heading, which the angles follow over
-    // tens of seconds.
+    // 1 s; then 22 s of ulnar deviation, palm down, where the offsets tilt the IMUs by about 2°:
+    // palm down, the tilts are flexion and pronation. (Through the field's dip they also turn the
+    // relative heading, deviation palm down, which the heading guard mostly holds either way.)
     let stops = [
         pose(30.0, 0.0, 0.0, 0.0, 90.0),
         pose(30.0, 0.0, 60.0, 0.0, 90.0),
@@ -982,6 +982,7 @@ fn accelerometer_offsets_are_found_from_still_poses_and_taken_off() {
     for s in &mut samples {
         s.accel_g += offsets[s.imu.index()];
     }
+    // (flexion and pronation error, deviation error), degrees.
     let last_error = |estimate: bool| {
         let mut setup = EvaluationSetup::new("P-17", limb, placement);
         setup.estimate_accel_offset = estimate;
@@ -989,16 +990,18 @@ fn accelerometer_offsets_are_found_from_still_poses_and_taken_off() {
         feed(&mut s, &samples);
         let a = s.live().angles.unwrap();
         let truth = stops[stops.len() - 1].angles;
-        (a.flexion_extension_deg - truth.flexion_extension_deg)
+        let tilt = (a.flexion_extension_deg - truth.flexion_extension_deg)
             .abs()
-            .max((a.radial_ulnar_deg - truth.radial_ulnar_deg).abs())
+            .max((a.pronation_supination_deg - truth.pronation_supination_deg).abs());
+        (tilt, (a.radial_ulnar_deg - truth.radial_ulnar_deg).abs())
     };
-    let (with, without) = (last_error(true), last_error(false));
-    assert!(without > 3.0, "the offsets matter: {without}°");
+    let ((with, with_deviation), (without, _)) = (last_error(true), last_error(false));
+    assert!(without > 2.0, "the offsets matter: {without}°");
     assert!(
-        with < 0.5 * without,
+        with < 0.2 * without,
         "{with}° with the estimate, {without}° without"
     );
+    assert!(with_deviation < 2.5, "{with_deviation}°");
 }
 
 #[test]

@@ -50,7 +50,11 @@
 //!   heading a small step removes the remaining twist (time constant [`KINEMATIC_TAU_S`]);
 //! - the hold ends when the field comes back to the held value, or when it has been consistent
 //!   for [`FIELD_CONSISTENT_S`] and the constraint does not contradict it; the value then jumps to
-//!   the field's, even if the field was never seen undisturbed before;
+//!   the field's, even if the field was never seen undisturbed before. Once the two IMUs have been
+//!   seen in different fields, that stretch must also include [`CONSISTENT_MOTION_DEG`] of wrist
+//!   motion (a field that varies from place to place can look alike at both IMUs in one pose),
+//!   and its value must not be one shown wrong in the last [`REFUTED_MEMORY_S`] (out of the
+//!   wrist's range or contradicted by the constraint: x is one constant for every pose);
 //! - the value is *confirmed* once a consistent field or a confident fit has agreed with it.
 //!   Until then (a start-up in a disturbed field, before informative motion) it is a guess, and
 //!   the session says so.
@@ -79,6 +83,16 @@ pub const FIELD_TAU_S: f64 = 2.0;
 /// [`CONSISTENT_FRACTION`] of the tolerances), with the field's relative heading staying within
 /// [`INNOVATION_TOLERANCE_DEG`], for the field to count as consistent, seconds.
 pub const FIELD_CONSISTENT_S: f64 = 3.0;
+/// Once the two IMUs have been seen in different fields, how far the wrist must turn (the
+/// relative orientation of the segments, from where the stretch began) during a consistent
+/// stretch for it to count, degrees. A field that varies from place to place (a steel object
+/// beside the hand) can look alike at both IMUs in one pose by chance; 30° moves the hand IMU by
+/// a few centimetres, which such a field rarely survives unchanged, while a uniform one does.
+pub const CONSISTENT_MOTION_DEG: f64 = 30.0;
+/// How long a field value shown wrong (out of the wrist's range, or contradicted by the
+/// constraint) stays refuted, seconds: the relative heading is one constant for all poses, so
+/// the same value seen again in a pose that cannot refute it is still wrong.
+pub const REFUTED_MEMORY_S: f64 = 120.0;
 /// Share of the field agreement tolerances ([`MagObservation::agrees_with`]) within which the
 /// two IMUs' fields (their differences low-passed with [`FIELD_TAU_S`]) must agree to count as
 /// consistent: a disturbance can turn the field a long
@@ -497,6 +511,16 @@ pub struct RelativeHeadingGuard {
     field_lp: Option<Vector2<f64>>,
     /// The field's value where the current consistent stretch began.
     stretch_start_rad: Option<f64>,
+    /// The segments' relative orientation where it began, and how far the wrist has turned
+    /// from it since, radians.
+    stretch_pose: Option<UnitQuaternion<f64>>,
+    stretch_motion_rad: f64,
+    /// Whether the two IMUs have been seen in different fields ([`MagObservation::agrees_with`])
+    /// since the value was last confirmed: a consistent stretch must then include motion
+    /// ([`CONSISTENT_MOTION_DEG`]).
+    fields_differed: bool,
+    /// The latest field value shown wrong, and how long ago, seconds.
+    refuted: Option<(f64, f64)>,
     /// Low-passed differences of the two fields: relative strength, dip (degrees).
     difference_lp: Option<(f64, f64)>,
     fit: ConstraintFit,
@@ -617,17 +641,26 @@ impl RelativeHeadingGuard {
             Some(r) if wrap_rad(magnetic - r).abs() > tolerance => r,
             _ => magnetic,
         };
+        if field.is_some() && !agree {
+            self.fields_differed = true;
+        }
         // A consistent stretch: the fields agree closely and the value stays within the
         // tolerance of where the stretch began (a disturbance coming in slowly keeps moving it).
-        match self.stretch_start_rad {
-            Some(start) if close && wrap_rad(measured - start).abs() <= tolerance => {
+        let pose = segments.relative();
+        match (self.stretch_start_rad, self.stretch_pose) {
+            (Some(start), Some(from)) if close && wrap_rad(measured - start).abs() <= tolerance => {
                 self.agree_s += dt;
+                self.stretch_motion_rad = self.stretch_motion_rad.max(from.angle_to(&pose));
             }
             _ => {
                 self.agree_s = 0.0;
                 self.stretch_start_rad = close.then_some(measured);
+                self.stretch_pose = close.then_some(pose);
+                self.stretch_motion_rad = 0.0;
             }
         }
+        let moved =
+            !self.fields_differed || self.stretch_motion_rad >= CONSISTENT_MOTION_DEG.to_radians();
         let steady = self.field_lp.is_some_and(|v| v.norm() >= FIELD_STEADY);
         // The 6D frames, where the constraint fit lives.
         let hand6 = about_z(-offsets_rad.0) * segments.hand;
@@ -653,7 +686,20 @@ impl RelativeHeadingGuard {
         let contradicted = self.fit.contradicts(measured)
             || fit
                 .is_some_and(|c| wrap_rad(measured - c).abs() > CONSTRAINT_AGREE_DEG.to_radians());
-        let consistent = self.agree_s >= FIELD_CONSISTENT_S && steady && !contradicted && possible;
+        if !possible || contradicted {
+            self.refuted = Some((measured, 0.0));
+        } else if let Some((x, age)) = self.refuted {
+            self.refuted = (age + dt <= REFUTED_MEMORY_S).then_some((x, age + dt));
+        }
+        let refuted = self
+            .refuted
+            .is_some_and(|(x, _)| wrap_rad(measured - x).abs() <= 2.0 * tolerance);
+        let consistent = self.agree_s >= FIELD_CONSISTENT_S
+            && moved
+            && steady
+            && !contradicted
+            && possible
+            && !refuted;
 
         let innovation = wrap_rad(measured - trusted);
         if self.held {
@@ -677,6 +723,7 @@ impl RelativeHeadingGuard {
             trusted = wrap_rad(trusted + k * innovation);
             if consistent {
                 self.confirmed = true;
+                self.fields_differed = false;
             }
         }
         if let Some(c) = fit {
@@ -998,30 +1045,87 @@ mod tests {
     }
 
     #[test]
-    fn a_disturbed_start_is_held_and_released_when_the_fields_agree_even_if_never_seen_clean() {
-        // Hand horizontal and still (the constraint sees nothing), its field turned by 100° and
-        // its dip by 20° from the start, gone at 20 s.
-        let truth = model::segments(
-            Limb::Right,
-            ArmPosture::new(30.0, 0.0),
-            WristAngles::new(0.0, 0.0, 90.0),
-        );
+    fn a_disturbed_start_is_held_and_released_when_the_fields_agree_over_motion_even_if_never_seen_clean()
+     {
+        // Thumb-up, the hand horizontal (the constraint sees nothing, whatever the flexion), its
+        // field turned by 100° and its dip by 20° from the start, gone at 20 s; still until 30 s,
+        // then flexing to 45° and back over 4 s, then still again.
+        let flexion = |t: f64| {
+            if (30.0..34.0).contains(&t) {
+                45.0 * (PI * (t - 30.0) / 4.0).sin()
+            } else {
+                0.0
+            }
+        };
+        let truth_at = |t: f64| {
+            model::segments(
+                Limb::Right,
+                ArmPosture::new(30.0, 0.0),
+                WristAngles::new(flexion(t), 0.0, 90.0),
+            )
+        };
         let mut guard = RelativeHeadingGuard::new();
         let dt = 0.045;
         let wrong = 100f64.to_radians();
         let mut last = None;
-        for k in 0..(30.0 / dt) as usize {
+        for k in 0..(40.0 / dt) as usize {
             let t = k as f64 * dt;
             let (w, dip) = if t < 20.0 { (wrong, 20.0) } else { (0.0, 0.0) };
             // The hand's filter keeps the heading it took in the disturbed field.
-            let out = guard.update(&turned(&truth, wrong), (wrong, 0.0), fields(w, dip), dt);
-            if t < 20.0 {
+            let out = guard.update(
+                &turned(&truth_at(t), wrong),
+                (wrong, 0.0),
+                fields(w, dip),
+                dt,
+            );
+            if t < 30.0 {
+                // After fields that differed, fields alike in one still pose prove nothing: a
+                // field that varies from place to place can look alike there by chance.
                 assert!(out.held && !out.confirmed, "t = {t}");
             }
             last = Some(out);
         }
         let out = last.unwrap();
         assert!(!out.held && out.confirmed);
-        assert!(flexion_error_deg(&out, &truth) < 0.5);
+        assert!(flexion_error_deg(&out, &truth_at(40.0)) < 0.5);
+    }
+
+    #[test]
+    fn a_field_value_shown_out_of_range_is_not_taken_when_it_comes_back_in_a_pose_that_allows_it() {
+        // Palm down, deviated by 30° for 4 s, then back to neutral by 6 s (the constraint sees
+        // nothing). The hand's field is turned by 50° at both IMUs' strength and dip, so only
+        // the range of motion can refute it: deviated, the wrist would read 80°. Back at the
+        // neutral the same value must not be taken for the field's, however consistent it looks.
+        let deviation = |t: f64| -30.0 * ((6.0 - t) / 2.0).clamp(0.0, 1.0);
+        let truth_at = |t: f64| {
+            model::segments(
+                Limb::Right,
+                ArmPosture::new(30.0, 0.0),
+                WristAngles::new(0.0, deviation(t), 90.0),
+            )
+        };
+        let wrong = 50f64.to_radians();
+        let run = |refute: bool| {
+            let mut guard = RelativeHeadingGuard::new();
+            let dt = 0.045;
+            let mut last = None;
+            for k in 0..(40.0 / dt) as usize {
+                let t = k as f64 * dt;
+                // Without the excursion the value is never refuted (same field, at the neutral).
+                let truth = truth_at(if refute { t } else { 10.0 });
+                last = Some(guard.update(
+                    &turned(&truth, wrong),
+                    (wrong, 0.0),
+                    fields(wrong, 0.0),
+                    dt,
+                ));
+            }
+            last.unwrap()
+        };
+        let refuted = run(true);
+        assert!(!refuted.confirmed && refuted.held, "{refuted:?}");
+        // The same field without the excursion cannot be told from a good one, and is taken.
+        let taken = run(false);
+        assert!(taken.confirmed && !taken.held, "{taken:?}");
     }
 }
