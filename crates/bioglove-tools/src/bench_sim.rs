@@ -116,6 +116,18 @@ pub const DISTURBANCE_DIRECTIONS: [[f64; 3]; 10] = [
 /// Strength of the `disturbance_*` conditions' field, mG: half of the simulator's 480 mG.
 pub const HALF_FIELD_MG: f64 = 240.0;
 
+/// Where the IMUs (hand, arm) are at the start of a scenario, metres from the elbow.
+fn starting_positions(config: &SimConfig, scenario: &Scenario, seed: u64) -> [Vector3<f64>; 2] {
+    let body = Body::new(
+        config.limb,
+        config.placement,
+        config.misalignment_deg,
+        config.geometry,
+        config.field,
+    );
+    body.positions(&scenario.motion.resolve(seed).pose(0.0))
+}
+
 /// The `inhomogeneous_field` condition's dipole for a scenario and seed: [`DIPOLE_DISTANCE_M`]
 /// from the hand IMU's starting position in a random direction below or level with it and away
 /// from the forearm, its moment in a random direction, adding [`HALF_FIELD_MG`] there.
@@ -124,14 +136,7 @@ pub fn dipole_beside_the_hand(
     scenario: &Scenario,
     seed: u64,
 ) -> MagneticDipole {
-    let body = Body::new(
-        config.limb,
-        config.placement,
-        config.misalignment_deg,
-        config.geometry,
-        config.field,
-    );
-    let [hand, arm] = body.positions(&scenario.motion.resolve(seed).pose(0.0));
+    let [hand, arm] = starting_positions(config, scenario, seed);
     let mut rng = SimRng::stream(seed, &format!("dipole-{}", scenario.name));
     let mut unit = || loop {
         let v = Vector3::new(rng.normal(), rng.normal(), rng.normal());
@@ -944,14 +949,7 @@ mod tests {
             for seed in 1..=3 {
                 let dipole = dipole_beside_the_hand(&config, &scenario, seed);
                 assert_eq!(dipole, dipole_beside_the_hand(&config, &scenario, seed));
-                let body = Body::new(
-                    config.limb,
-                    config.placement,
-                    config.misalignment_deg,
-                    config.geometry,
-                    config.field,
-                );
-                let [hand, arm] = body.positions(&scenario.motion.resolve(seed).pose(0.0));
+                let [hand, arm] = starting_positions(&config, &scenario, seed);
                 let at = |p: &Vector3<f64>| dipole.field_mg(p).norm();
                 assert!((at(&hand) - HALF_FIELD_MG).abs() < 1e-6, "{name} {seed}");
                 assert!(at(&arm) < at(&hand), "{name} {seed}: {}", at(&arm));
