@@ -21,7 +21,7 @@ use std::ops::ControlFlow;
 
 use anyhow::{Context, bail};
 use bioglove_core::fusion::FilterConfig;
-use bioglove_core::session::{EvaluationSession, EvaluationSetup, MountingProcedure};
+use bioglove_core::session::{EvaluationSession, EvaluationSetup, MountingProcedure, QualityMarks};
 use bioglove_core::wrist::WristAngles;
 use bioglove_core::{ImuId, Limb, Placement};
 use bioglove_sim::kinematics::{Body, random_misalignment};
@@ -333,6 +333,9 @@ pub struct ResultRow {
     pub samples: usize,
     /// Of which in static holds.
     pub static_samples: usize,
+    /// The session's quality marks at the end of the recording (the same for both methods): how
+    /// far the product itself said to trust these angles.
+    pub quality: Option<QualityMarks>,
 }
 
 /// The JSON report.
@@ -527,12 +530,24 @@ pub fn run_one(
             condition.name()
         );
     }
-    Ok(score(&scenario.name, condition, seed, &errors))
+    Ok(score(
+        &scenario.name,
+        condition,
+        seed,
+        &errors,
+        Some(session.quality()),
+    ))
 }
 
 /// The report rows of one scenario and condition from its errors (`errors[method][movement]`:
 /// each scored pair's error in degrees and whether the truth held still).
-fn score(scenario: &str, condition: Condition, seed: u64, errors: &Errors) -> Vec<ResultRow> {
+fn score(
+    scenario: &str,
+    condition: Condition,
+    seed: u64,
+    errors: &Errors,
+    quality: Option<QualityMarks>,
+) -> Vec<ResultRow> {
     let mut rows = Vec::new();
     for (m, method) in METHODS.iter().enumerate() {
         for (k, movement) in MOVEMENTS.iter().enumerate() {
@@ -549,6 +564,7 @@ fn score(scenario: &str, condition: Condition, seed: u64, errors: &Errors) -> Ve
                 max_abs: stats::max_abs(&all).unwrap_or(f64::NAN),
                 samples: all.len(),
                 static_samples: still.len(),
+                quality,
             });
         }
     }
@@ -822,6 +838,12 @@ mod tests {
         a.sensors = SensorsArg::Ideal;
         a.timing = TimingArg::Ideal;
         let ideal = worst_static(&a);
+        // Every row carries the session's marks: perfect sensors at rest in a clean field are
+        // confirmed within the first seconds.
+        for r in bench(&a).unwrap().results {
+            let q = r.quality.expect("the session's marks");
+            assert!(q.relative_heading_unconfirmed_share < 0.2, "{q:?}");
+        }
         assert!(glove > 2.0 * calibrated, "{glove}° vs {calibrated}°");
         assert!(calibrated > ideal, "{calibrated}° vs {ideal}°");
         assert!(ideal < 0.1, "{ideal}°");
@@ -933,6 +955,7 @@ mod tests {
             max_abs: 0.0,
             samples: 1,
             static_samples: 1,
+            quality: None,
         };
         assert!(!over_target(&row(Some(1.0), 2.0)));
         assert!(over_target(&row(Some(1.1), 1.0)));
@@ -974,7 +997,7 @@ mod tests {
         errors[0][0] = vec![(1.0, true), (-7.0, false), (1.0, true), (1.0, true)];
         // Default method, flexion: moving pairs only.
         errors[1][0] = vec![(2.0, false), (-2.0, false)];
-        let rows = score("s", Condition::Ideal, 1, &errors);
+        let rows = score("s", Condition::Ideal, 1, &errors, None);
         assert_eq!(rows.len(), 6);
         let thesis = &rows[0];
         assert_eq!(
