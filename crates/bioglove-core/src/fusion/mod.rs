@@ -71,7 +71,8 @@
 //! inclination RMSE over the 14 developer trials: VQF 5.09° / 4.38° / 2.30°, the default
 //! 2.82° / 2.59° / 0.97° (fast rotation, trial 07: 11.21° → 3.55°; stationary magnet, trial 29:
 //! 15.52° → 2.44°; the fast-translation trials 16 and 18 lose about 1.5°). Natively it is VQF
-//! (1.97°, the reference's figure); with the coning term there it would read 1.973°, noise.
+//! (1.97°, the reference's figure); with the coning term there (`--filter vqf:coning=1`) it
+//! reads 1.973°, noise.
 //! Neither figure depends on tuned gains: τ_acc and τ_mag are the reference's, and a sweep
 //! (τ_acc 1…6 s × τ_mag 5…15 s, with a lag of 0.5) moved the 22 Hz mean by less than 0.6°.
 //!

@@ -180,8 +180,9 @@ impl MagGate {
     pub const HEADING_TOLERANCE_DEG: f64 = 10.0;
     /// Time over which accepted dips seed the dip reference, s.
     pub const DIP_SEED_S: f64 = 1.0;
-    /// Memory of the running norm and dip references, s (a weight of 1 % per reading at 22 Hz).
-    pub const REFERENCE_MEMORY_S: f64 = 100.0 / 22.0;
+    /// Memory of the running norm and dip references, s (a weight of 1 % per reading of the
+    /// glove's loop).
+    pub const REFERENCE_MEMORY_S: f64 = 100.0 * Self::GLOVE_PERIOD_S;
     /// Rejections in a row after which the reference restarts, s.
     pub const RESEED_AFTER_S: f64 = 5.0;
     /// Rejections in a row after which the reference restarts while the other IMU disagrees, s
@@ -189,7 +190,7 @@ impl MagGate {
     /// is never taken for the room's field).
     pub const RESEED_LOCAL_AFTER_S: f64 = 300.0;
     /// The step assumed before the gate has seen one: the glove's loop, s.
-    pub const GLOVE_PERIOD_S: f64 = 1.0 / 22.0;
+    pub const GLOVE_PERIOD_S: f64 = 1.0 / DeviceProfile::GLOVE.nominal_rate_hz;
     /// A component at or above this fraction of full scale counts as saturated.
     pub const SATURATION_FRACTION: f64 = 0.99;
 
