@@ -128,8 +128,8 @@ fn json(out: &Output) -> Value {
     serde_json::from_slice(&out.stdout).expect("stdout is JSON")
 }
 
-/// Writes a "truth" whose hand orientation is what `bioglove replay --filter FILTER` estimates:
-/// the filter with those gains then matches it exactly, a planted optimum.
+/// Writes a "truth" whose hand orientation is what `bioglove replay --filter FILTER`'s hand filter
+/// estimates: the filter with those gains then matches it exactly, a planted optimum.
 fn planted_truth(dir: &Scratch, stream: &Path, filter: &str) -> PathBuf {
     let replayed = dir.path(&format!("replay-{}.csv", filter.replace(':', "_")));
     run(&[
@@ -150,10 +150,10 @@ fn planted_truth(dir: &Scratch, stream: &Path, filter: &str) -> PathBuf {
         text.push_str(&format!(
             "{},0,{},{},{},{}\n",
             c("hand_t_s"),
-            c("q_hand_w"),
-            c("q_hand_x"),
-            c("q_hand_y"),
-            c("q_hand_z")
+            c("q_hand_filter_w"),
+            c("q_hand_filter_x"),
+            c("q_hand_filter_y"),
+            c("q_hand_filter_z")
         ));
     }
     let truth = dir.path(&format!("planted-{}.csv", filter.replace(':', "_")));
@@ -594,11 +594,51 @@ fn replay_reproduces_the_simulated_truth_and_reports_the_maxima() {
         }
     }
     // The quaternions are unit.
-    let q: Vec<f64> = ["q_hand_w", "q_hand_x", "q_hand_y", "q_hand_z"]
+    for prefix in ["q_hand", "q_arm", "q_hand_filter"] {
+        let q = quaternion(&rh, &rrows[10], prefix);
+        assert!(
+            (q.iter().map(|v| v * v).sum::<f64>() - 1.0).abs() < 1e-6,
+            "{prefix}"
+        );
+    }
+    // The two sensors' orientations make the true relative one (sensor axes, as the truth's).
+    let errors: Vec<f64> = rrows
         .iter()
-        .map(|c| rrows[10][col(&rh, c)].parse().unwrap())
+        .zip(&both)
+        .map(|(r, t)| {
+            let estimated = relative(&quaternion(&rh, r, "q_hand"), &quaternion(&rh, r, "q_arm"));
+            let truth = relative(
+                &quaternion(&th, t, "q_hand_sensor"),
+                &quaternion(&th, t, "q_arm_sensor"),
+            );
+            angle_between_deg(&estimated, &truth)
+        })
         .collect();
-    assert!((q.iter().map(|v| v * v).sum::<f64>() - 1.0).abs() < 1e-6);
+    let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
+    assert!(rms < 3.0, "relative orientation off by {rms}° RMS");
+}
+
+/// The quaternion `[w, x, y, z]` of the columns `{prefix}_w` … `{prefix}_z` of a CSV row.
+fn quaternion(header: &[String], row: &[String], prefix: &str) -> [f64; 4] {
+    ["w", "x", "y", "z"].map(|c| row[col(header, &format!("{prefix}_{c}"))].parse().unwrap())
+}
+
+/// `arm⁻¹ ⊗ hand` of two unit quaternions `[w, x, y, z]`.
+fn relative(hand: &[f64; 4], arm: &[f64; 4]) -> [f64; 4] {
+    let [aw, ax, ay, az] = *arm;
+    let (a, b) = ([aw, -ax, -ay, -az], hand);
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
+/// The rotation angle between two unit quaternions, degrees.
+fn angle_between_deg(p: &[f64; 4], q: &[f64; 4]) -> f64 {
+    let dot: f64 = p.iter().zip(q).map(|(a, b)| a * b).sum();
+    2.0 * dot.abs().min(1.0).acos().to_degrees()
 }
 
 #[test]

@@ -1162,6 +1162,21 @@ fn a_disturbance_that_stays_from_the_start_is_overcome_by_the_wrist_constraint()
             assert!(s.relative_heading_trusted(), "t = {t}");
             assert!(error < 3.0, "t = {t}: {error}°");
         }
+        // The sensors' orientations the session gives out (replay's CSV, the page's 3D view)
+        // are the ones the angles come from, not the hand filter's, which follows the object.
+        let mounting = Mounting::new(limb, placement);
+        let given = mounting.segments(&s.orientation(ImuId::Hand), &s.orientation(ImuId::Arm));
+        let used = s.last_segments().unwrap();
+        let apart = given.relative().angle_to(&used.relative()).to_degrees();
+        assert!(apart < 1e-6, "t = {t}: {apart}°");
+        if t >= 15.0 {
+            let filters = mounting.segments(
+                &s.filter_orientation(ImuId::Hand),
+                &s.filter_orientation(ImuId::Arm),
+            );
+            let off = filters.relative().angle_to(&used.relative()).to_degrees();
+            assert!(off > 10.0, "t = {t}: the hand filter is only {off}° off");
+        }
     });
 }
 

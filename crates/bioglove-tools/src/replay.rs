@@ -4,8 +4,11 @@
 //!
 //! Output: one CSV row per glove loop whose hand and arm frames both arrived (columns
 //! [`CSV_HEADER`]): the arm frame's receive time, the hand frame's, both sensor orientations
-//! (sensor → earth, NWU, scalar first) and the three signed wrist angles in degrees, named by
-//! anatomy (+ flexion, + ulnar deviation, + pronation). With `--json`, a summary with the maxima
+//! (sensor → earth, NWU, scalar first; the hand's with the relative heading the wrist's
+//! constraint kept where its field was refused, so the two give the angles of the row, see
+//! [`EvaluationSession::orientation`]), the three signed wrist angles in degrees, named by
+//! anatomy (+ flexion, + ulnar deviation, + pronation), and last the hand filter's own
+//! orientation, from its own magnetometer (what `tune` studies). With `--json`, a summary with the maxima
 //! as the evaluation session computes them. Limb and placement default to those the raw log
 //! records; method and filter default to the current defaults, which is the point of a replay.
 //!
@@ -68,7 +71,8 @@ fn parse_filter(text: &str) -> Result<FilterConfig, String> {
 
 /// The header of the replay CSV.
 pub const CSV_HEADER: &str = "t_s,hand_t_s,q_hand_w,q_hand_x,q_hand_y,q_hand_z,q_arm_w,q_arm_x,q_arm_y,q_arm_z,\
-flexion_extension_deg,radial_ulnar_deg,pronation_supination_deg";
+flexion_extension_deg,radial_ulnar_deg,pronation_supination_deg,\
+q_hand_filter_w,q_hand_filter_x,q_hand_filter_y,q_hand_filter_z";
 
 /// What a replay found, as printed with `--json`.
 #[derive(Debug, Clone, Serialize)]
@@ -246,13 +250,15 @@ pub fn replay(
         let Some(angles) = session.live().angles else {
             continue;
         };
-        let (qh, qa) = (
+        let (qh, qa, qf) = (
             session.orientation(ImuId::Hand),
             session.orientation(ImuId::Arm),
+            session.filter_orientation(ImuId::Hand),
         );
         writeln!(
             out,
-            "{:.6},{:.6},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.4},{:.4},{:.4}",
+            "{:.6},{:.6},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.4},{:.4},{:.4},\
+             {:.9},{:.9},{:.9},{:.9}",
             sample.t_s,
             last_hand_t_s,
             qh.w,
@@ -265,7 +271,11 @@ pub fn replay(
             qa.k,
             angles.flexion_extension_deg,
             angles.radial_ulnar_deg,
-            angles.pronation_supination_deg
+            angles.pronation_supination_deg,
+            qf.w,
+            qf.i,
+            qf.j,
+            qf.k
         )?;
         rows += 1;
     }

@@ -206,6 +206,8 @@ pub struct EvaluationSession {
     stats: SessionStats,
     quality: QualityCounts,
     heading_guard: RelativeHeadingGuard,
+    /// The turn about the vertical the guard gave the hand at the latest pair, radians.
+    hand_heading_correction_rad: f64,
     /// Per IMU, the receive time at which the current run of rejected fields began.
     rejection_run_start_t_s: [Option<f64>; 2],
     /// The guided mounting calibration while it runs.
@@ -325,6 +327,7 @@ impl EvaluationSession {
             stats: SessionStats::default(),
             quality: QualityCounts::default(),
             heading_guard: RelativeHeadingGuard::new(),
+            hand_heading_correction_rad: 0.0,
             rejection_run_start_t_s: [None; 2],
             guided_mounting: None,
             neutral_heading: NeutralHeading::new(),
@@ -506,6 +509,7 @@ impl EvaluationSession {
                 if !out.confirmed {
                     self.quality.guard_unconfirmed_pairs += 1;
                 }
+                self.hand_heading_correction_rad = out.correction_deg.to_radians();
                 out.segments
             }
             _ => segments,
@@ -912,6 +916,7 @@ impl EvaluationSession {
         // What the heading guard learnt from the wrist's constraint was fitted in the old segment
         // axes (a 15° misalignment pulls its relative heading by as much): it starts again.
         self.heading_guard = RelativeHeadingGuard::new();
+        self.hand_heading_correction_rad = 0.0;
     }
 
     /// The raw log written so far.
@@ -919,8 +924,26 @@ impl EvaluationSession {
         &self.log
     }
 
-    /// The current orientation of an IMU's sensor (sensor → earth, NWU).
+    /// The current orientation of an IMU's sensor (sensor → earth, NWU), as the wrist angles see
+    /// it: the hand's carries the relative heading the guard kept at the latest pair (the turn
+    /// about the vertical of [`crate::wrist::GuardOutput::correction_deg`]), so the two orientations' relative
+    /// one is the wrist's also where the field at one IMU was refused.
     pub fn orientation(&self, imu: ImuId) -> UnitQuaternion<f64> {
+        let filtered = self.filter_orientation(imu);
+        match imu {
+            ImuId::Hand => {
+                UnitQuaternion::from_axis_angle(
+                    &Vector3::z_axis(),
+                    self.hand_heading_correction_rad,
+                ) * filtered
+            }
+            ImuId::Arm => filtered,
+        }
+    }
+
+    /// The orientation filter's own estimate of an IMU's sensor, each from its own magnetometer
+    /// (sensor → earth, NWU): what the thesis method and the tracker's tests see.
+    pub fn filter_orientation(&self, imu: ImuId) -> UnitQuaternion<f64> {
         self.trackers[imu.index()].orientation()
     }
 
