@@ -188,6 +188,19 @@ pub async fn start(c: &Client, patient: &str, limb: &str) {
     assert!(wait_for(c, "return !document.getElementById('record').hidden", 5).await);
 }
 
+/// The (label, value) rows of the quality-marks table under `root` (a CSS selector).
+async fn mark_rows(c: &Client, root: &str) -> Vec<(String, String)> {
+    let rows = js(
+        c,
+        &format!(
+            "return Array.from(document.querySelectorAll('{root} tbody tr')).map((tr) => \
+             [tr.querySelector('th').textContent, tr.querySelector('td').textContent])"
+        ),
+    )
+    .await;
+    serde_json::from_value(rows).expect("rows of two texts")
+}
+
 /// Opens the finish dialog ("Finish") and waits until it is open.
 pub async fn open_finish_dialog(c: &Client) {
     click_button(c, "Finish").await;
@@ -402,8 +415,24 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
     let warnings_seen = js(&c, "return document.getElementById('warnings').textContent").await;
     eprintln!("warnings at the end: {warnings_seen}");
 
+    // The quality marks stand beside the angles while recording.
+    let live_marks = mark_rows(&c, "#live-quality").await;
+    assert!(
+        live_marks.contains(&("Mounting calibration".into(), "not done".into())),
+        "{live_marks:?}"
+    );
     open_finish_dialog(&c).await;
     let values = dialog_values(&c).await;
+    // The finish dialog shows the marks that go with the upload; the dropout lost frames.
+    let dialog_marks = mark_rows(&c, "#finish-quality").await;
+    assert_eq!(dialog_marks.len(), live_marks.len(), "{dialog_marks:?}");
+    let lost_line = dialog_marks
+        .iter()
+        .find(|(label, _)| label == "Frames lost");
+    assert!(
+        lost_line.is_some_and(|(_, v)| !v.starts_with("0 ")),
+        "{dialog_marks:?}"
+    );
     shot(&c, "eval-3-finish-dialog").await;
     assert_accessible(&c, "evaluation page, finish dialog").await;
     for (field, truth) in expected {
@@ -510,6 +539,8 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
     assert_eq!(lines, 3, "one line per angle");
     assert_accessible(&c, "evaluation detail with chart").await;
     shot(&c, "eval-4b-detail-chart").await;
+    // Its detail page shows the marks in the dialog's words, as they were before the upload.
+    assert_eq!(mark_rows(&c, "#quality-marks").await, dialog_marks);
 
     // --- 2. The network is cut during the upload: kept, then sent once. ----------------------
     c.goto(&format!("{}/evaluations", app.base)).await.unwrap();

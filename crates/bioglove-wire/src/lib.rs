@@ -12,6 +12,7 @@
 
 pub mod bridge;
 pub mod dbs;
+pub mod marks;
 pub mod problem;
 pub mod quality;
 pub mod text;

@@ -13,7 +13,8 @@ use bioglove_core::session::{
 };
 use bioglove_core::wrist::{CalibrationPhase, HeadingSource, Mounting, Segments};
 use bioglove_core::{ImuId, Limb, Placement};
-use bioglove_wire::{EvaluationUpload, FieldError, MovementTargets};
+use bioglove_wire::marks::Shown;
+use bioglove_wire::{EvaluationUpload, FieldError, MovementTargets, Quality};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -59,6 +60,9 @@ pub struct View {
     pub raw_log_bytes: usize,
     /// The guided mounting calibration's progress or outcome; `None` before the first.
     pub mounting: Option<MountingView>,
+    /// The measurement quality marks as they stand, in the detail page's words: the page shows
+    /// them beside the angles and in the finish dialog, before the upload.
+    pub quality: Shown,
 }
 
 /// The guided mounting calibration as the page shows it: the session's state (`state`:
@@ -517,6 +521,7 @@ impl Recorder {
             flexion_rate_dps,
             raw_log_bytes: self.session.raw_log().len(),
             mounting: self.session.mounting_procedure().map(mounting_view),
+            quality: Shown::of(&Quality::from(self.session.quality())),
         }
     }
 
@@ -1043,6 +1048,22 @@ mod tests {
             assert_eq!(
                 json["quality"]["accelerometer_offset_share"].as_f64(),
                 Some(core.accelerometer_offset_share)
+            );
+            // The page shows those marks, in the detail page's words, before the upload.
+            let shown = rec.view().quality;
+            assert_eq!(shown, Shown::of(&q));
+            let line = |label: &str| {
+                let l = shown.lines.iter().find(|l| l.label == label);
+                l.map(|l| l.value.clone()).unwrap()
+            };
+            assert_eq!(line("Mounting calibration"), "not done");
+            assert_eq!(
+                line("Frames lost"),
+                format!(
+                    "{} ({})",
+                    q.frames_dropped,
+                    bioglove_wire::marks::percent(q.frames_dropped_share)
+                )
             );
             marks.push(q);
         }

@@ -5,7 +5,7 @@ import init, * as wasm from '/pkg/glove_wasm.js';
 import * as outbox from '/static/js/outbox.js';
 import { BluetoothSource, SerialSource, BridgeSource, VirtualSource } from './sources.js';
 import { uploadEvaluation, refreshSession, Refused, SignedOut, OtherUser } from './upload.js';
-import { renderMeasures, Chart, HandView } from './views.js';
+import { renderMeasures, renderQuality, Chart, HandView } from './views.js';
 
 const root = document.getElementById('evaluation');
 const USER = root.dataset.user;
@@ -204,6 +204,7 @@ function draw(frameStart = performance.now()) {
   const t0 = performance.now();
   const view = JSON.parse(current.ev.view());
   renderMeasures(view);
+  renderQuality($('live-quality'), view.quality);
   const now = performance.now();
   chart.push((Date.now() - current.entry.started_unix_ms) / 1000, view);
   chart.showRate(view.live.rigidity.mode === 'live');
@@ -387,6 +388,8 @@ $('finish').addEventListener('click', async () => {
   for (const [name, key] of DBS_FIELDS) { f.elements[name].value = dbs.values[key] == null ? '' : String(dbs.values[key]); f.elements[name].removeAttribute('aria-invalid'); }
   showDbs();
   $('finish-errors').textContent = '';
+  // The marks that go with the upload, in the words the detail page will show.
+  renderQuality($('finish-quality'), JSON.parse(current.ev.view()).quality);
   $('finish-dialog').showModal();
 });
 

@@ -1,5 +1,6 @@
 // What the evaluation page draws from the module's view (glove-wasm `View`): the measurement
-// cards, the warnings, the live chart (uPlot) and the 3D forearm and hand (three.js).
+// cards, the warnings, the quality marks, the live chart (uPlot) and the 3D forearm and hand
+// (three.js).
 
 const PAIRS = ['flexion_extension', 'pronation_supination', 'radial_ulnar'];
 const fmt = (x) => (Math.round(x * 10) / 10).toFixed(1);
@@ -38,6 +39,37 @@ export function renderMeasures(view) {
     list.dataset.shown = JSON.stringify(text);
     list.replaceChildren(...text.map((t) => { const li = document.createElement('li'); li.textContent = t; return li; }));
   }
+}
+
+/**
+ * Fills a quality-marks table (`root` holds a `.doubt-summary` and a `tbody`) with the module's
+ * marks (glove-wasm `View.quality`: the detail page's lines), only when they changed.
+ */
+export function renderQuality(root, shown) {
+  const key = JSON.stringify(shown);
+  if (root.dataset.shown === key) { return; }
+  root.dataset.shown = key;
+  const summary = root.querySelector('.doubt-summary');
+  summary.hidden = shown.doubts === 0;
+  summary.textContent = '⚠ ' + shown.doubts + ' of ' + shown.lines.length + ' marks flagged: check before relying on the angles.';
+  root.querySelector('tbody').replaceChildren(...shown.lines.map((l) => {
+    const tr = document.createElement('tr');
+    if (l.doubt) { tr.className = 'doubt'; }
+    const th = document.createElement('th');
+    th.scope = 'row';
+    th.textContent = l.label;
+    const value = document.createElement('td');
+    value.textContent = l.value;
+    const caution = document.createElement('td');
+    if (l.doubt) {
+      const strong = document.createElement('strong');
+      strong.className = 'doubt-mark';
+      strong.textContent = '⚠ ' + l.doubt;
+      caution.append(strong);
+    }
+    tr.append(th, value, caution);
+    return tr;
+  }));
 }
 
 /** The maximum of a movement (the core's Maxima field names). */
