@@ -20,7 +20,13 @@
 //! datasheet's tolerances ([`PRIOR_G`], [`SCALE_PRIOR`], [`CROSS_PRIOR`]) against the still
 //! means' own noise ([`STILL_NOISE_G`]). One pose sees only the part along gravity, which changes
 //! nothing there; poses in other directions then show the parts that tilt the estimate, and
-//! opposite poses tell an offset from a scale error. A fit beyond [`MAX_OFFSET_G`] is not an
+//! opposite poses tell an offset from a scale error. The power-on pose is one more still pose
+//! whose mean is known: the glove's calibration made it read exactly 1 g on z (so b = ẑ − (I + E)u₀
+//! for that pose's gravity direction u₀: the offset along z is tied to the z scale error, and a
+//! board within a few degrees of level leaves almost none). It enters the fit as a reading ẑ,
+//! within the zero-g drift of the warm-up since then ([`POWER_ON_NOISE_G`]); `bench sim --seeds 6`:
+//! rows over the targets ideal 317 → 309, `misaligned_calibrated` 273 → 252, `disturbance_at_start`
+//! 255 → 245, `inhomogeneous_field` 244 → 232 (a σ of 2 or 10 mg changes them by 4 rows at most). A fit beyond [`MAX_OFFSET_G`] is not an
 //! offset of this kind and is not applied. `bench sim --seeds 6`, `misaligned_calibrated`: 291 rows
 //! over the targets with the offset alone, 274 with scale and cross-axis (other conditions within a
 //! row). What the estimate leaves of the latest still window's strength
@@ -47,6 +53,10 @@ pub const CROSS_PRIOR: f64 = 0.0067;
 /// Standard deviation of a still mean's strength about 1 g once offset and scale are taken off:
 /// the noise of the mean and the zero-g drift over the warm-up (1.5 mg/°C, table 2), g.
 pub const STILL_NOISE_G: f64 = 0.003;
+/// Standard deviation of the power-on reading's strength about 1 g at a later time: the glove's
+/// calibration made it read exactly 1 g on z, and the zero-g drift over the warm-up has moved it
+/// since (1.5 mg/°C, table 2, over a few °C), g.
+pub const POWER_ON_NOISE_G: f64 = 0.005;
 /// Largest offset applied, g.
 pub const MAX_OFFSET_G: f64 = 0.1;
 
@@ -185,9 +195,9 @@ impl AccelOffset {
         self.still_error_g = Some(self.correct(&mean).norm() - 1.0);
     }
 
-    /// Gauss–Newton on `Σ (|(I − E)(m − b)| − 1)² / σ² + Σ (p / σ_p)²` over the bins, for the
-    /// offset b and the symmetric scale and cross-axis error E (p: their 9 parameters), from
-    /// zero.
+    /// Gauss–Newton on `Σ (|(I − E)(m − b)| − 1)² / σ² + Σ (p / σ_p)²` over the bins and the
+    /// power-on pose (m = ẑ, σ = [`POWER_ON_NOISE_G`]), for the offset b and the symmetric scale
+    /// and cross-axis error E (p: their 9 parameters), from zero.
     fn fit(&self) -> (Vector3<f64>, Matrix3<f64>) {
         let prior_sigma = [
             PRIOR_G,
@@ -220,7 +230,10 @@ impl AccelOffset {
                 h[(i, i)] = w;
                 g[i] = w * p[i];
             }
-            for m in self.bins.iter().flatten() {
+            // The power-on pose: a still mean that the glove's calibration made read 1 g on z.
+            let power_on = (Vector3::z(), (STILL_NOISE_G / POWER_ON_NOISE_G).powi(2));
+            let bins = self.bins.iter().flatten().map(|m| (*m, 1.0));
+            for (m, weight) in bins.chain([power_on]) {
                 let d = m - b;
                 let c = corr * d;
                 let n = c.norm();
@@ -236,8 +249,8 @@ impl AccelOffset {
                 for k in 0..6 {
                     j[3 + k] = -u.dot(&(basis(k) * d));
                 }
-                h += j * j.transpose();
-                g += j * (n - 1.0);
+                h += j * j.transpose() * weight;
+                g += j * (n - 1.0) * weight;
             }
             let Some(step) = h.try_inverse().map(|inv| -(inv * g)) else {
                 break;
@@ -262,11 +275,31 @@ mod tests {
     /// Samples of a still window at 22 Hz.
     const WINDOW: usize = (STILL_S / DT) as usize + 1;
 
+    /// The offset the glove's power-on calibration leaves on a board tilted by `tilt_deg` (about
+    /// x, then y) with the sensitivity `a`: the readings are then `a·up + offset`, and read ẑ
+    /// at the power-on pose.
+    fn glove_offset(tilt_deg: (f64, f64), a: &Matrix3<f64>) -> Vector3<f64> {
+        let (rx, ry) = tilt_deg;
+        let up0 =
+            UnitQuaternion::from_euler_angles(rx.to_radians(), ry.to_radians(), 0.0) * Vector3::z();
+        Vector3::z() - a * up0
+    }
+
     /// Still windows of an IMU with `offset` in the poses whose gravity directions are `ups`.
     fn hold_poses(est: &mut AccelOffset, offset: Vector3<f64>, ups: &[Vector3<f64>]) {
+        hold_poses_with(est, &Matrix3::identity(), offset, ups);
+    }
+
+    /// [`hold_poses`] with the sensitivity `a`.
+    fn hold_poses_with(
+        est: &mut AccelOffset,
+        a: &Matrix3<f64>,
+        offset: Vector3<f64>,
+        ups: &[Vector3<f64>],
+    ) {
         for up in ups {
             for _ in 0..=WINDOW {
-                est.push(&(up.normalize() + offset), &Vector3::zeros(), DT, 0);
+                est.push(&(a * up.normalize() + offset), &Vector3::zeros(), DT, 0);
             }
         }
     }
@@ -274,17 +307,37 @@ mod tests {
     #[test]
     fn one_pose_sees_only_the_part_along_gravity() {
         let mut est = AccelOffset::new();
-        let offset = Vector3::new(0.03, -0.02, 0.01);
-        hold_poses(&mut est, offset, &[Vector3::z()]);
+        let offset = glove_offset((2.0, -1.5), &Matrix3::identity());
+        assert!(offset.x.abs() > 0.02 && offset.y.abs() > 0.03, "{offset}");
+        // On its side (x up): the x part shows, y does not, and z is the power-on pose's.
+        hold_poses(&mut est, offset, &[Vector3::x()]);
         let b = est.offset_g();
-        assert!(b.x.abs() < 1e-3 && b.y.abs() < 1e-3, "{b}");
-        assert!((b.z - 0.01).abs() < 2e-3, "{b}");
+        assert!((b.x - offset.x).abs() < 3e-3, "{b} for {offset}");
+        assert!(
+            b.y.abs() < 1e-3 && (b.z - offset.z).abs() < 1e-3,
+            "{b} for {offset}"
+        );
+    }
+
+    #[test]
+    fn the_power_on_pose_tells_an_offset_from_a_scale_error_with_one_pose_upside_down() {
+        // Level at power-on with the z sensitivity 2 % high: the calibration leaves −0.02 g on z,
+        // and upside down the IMU reads 1.04 g. The power-on pose, which read 1 g upright, tells
+        // how much of that is offset and how much scale.
+        let a = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 1.02));
+        let offset = glove_offset((0.0, 0.0), &a);
+        let mut est = AccelOffset::new();
+        hold_poses_with(&mut est, &a, offset, &[-Vector3::z()]);
+        for up in [-Vector3::z(), Vector3::z()] {
+            let c = est.correct(&(a * up + offset));
+            assert!((c.norm() - 1.0).abs() < 2e-3, "{c} for {up}");
+        }
     }
 
     #[test]
     fn poses_in_several_directions_find_the_offset() {
         let mut est = AccelOffset::new();
-        let offset = Vector3::new(0.03, -0.02, 0.004);
+        let offset = glove_offset((1.2, 1.7), &Matrix3::identity());
         let ups: Vec<Vector3<f64>> = [
             (0.0, 0.0),
             (70.0, 0.0),
@@ -308,12 +361,11 @@ mod tests {
         /// never more than the largest one applied.
         #[test]
         fn still_poses_never_make_the_offset_worse(
-            bx in -0.04f64..0.04,
-            by in -0.04f64..0.04,
-            bz in -0.01f64..0.01,
+            rx in -2.5f64..2.5,
+            ry in -2.5f64..2.5,
             turns in proptest::collection::vec((-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0), 3..8),
         ) {
-            let offset = Vector3::new(bx, by, bz);
+            let offset = glove_offset((rx, ry), &Matrix3::identity());
             let ups: Vec<Vector3<f64>> = turns
                 .iter()
                 .map(|&(x, y, z)| UnitQuaternion::from_scaled_axis(Vector3::new(x, y, z) * 1.5) * Vector3::z())
@@ -329,7 +381,7 @@ mod tests {
     #[test]
     fn a_six_position_tour_finds_the_offset_but_for_the_priors_pull() {
         let mut est = AccelOffset::new();
-        let offset = Vector3::new(-0.03, 0.02, 0.01);
+        let offset = glove_offset((-1.2, -1.7), &Matrix3::identity());
         let ups = [
             Vector3::x(),
             -Vector3::x(),
@@ -349,11 +401,11 @@ mod tests {
 
     #[test]
     fn a_tour_of_faces_and_corners_finds_scale_and_cross_axis_errors_too() {
-        let offset = Vector3::new(0.02, -0.03, 0.01);
         // Symmetric scale and cross-axis errors within the datasheet's tolerances.
         let sensitivity = Matrix3::new(
             1.02, 0.008, -0.005, 0.008, 0.985, 0.006, -0.005, 0.006, 1.01,
         );
+        let offset = glove_offset((1.7, -1.2), &sensitivity);
         let mut est = AccelOffset::new();
         let mut ups = Vec::new();
         for i in -1i32..=1 {
