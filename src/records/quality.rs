@@ -72,31 +72,32 @@ pub fn csv_cells(csv: &mut Csv, q: Option<&Quality>) {
 mod tests {
     use super::*;
 
-    fn clean() -> Quality {
+    /// A disturbed, uncalibrated recording with no frame lost.
+    fn disturbed() -> Quality {
         Quality {
-            field_rejected_share: 0.12,
-            relative_heading_held_share: 0.0,
-            relative_heading_unconfirmed_share: Some(0.012),
-            accelerometer_offset_share: Some(0.0),
-            frames_dropped: 3,
-            frames_dropped_share: 0.0015,
-            mounting_calibrated: true,
-            heading_held_share: 0.0,
-            angle_uncertainty_deg: 2.6,
+            field_rejected_share: 0.3,
+            relative_heading_held_share: 0.05,
+            relative_heading_unconfirmed_share: Some(0.25),
+            accelerometer_offset_share: Some(0.5),
+            frames_dropped: 0,
+            frames_dropped_share: 0.0,
+            mounting_calibrated: false,
+            heading_held_share: 0.125,
+            angle_uncertainty_deg: 7.25,
         }
     }
 
     #[test]
     fn csv_cells_follow_the_columns() {
         let mut csv = Csv::new();
-        csv_cells(&mut csv, Some(&clean()));
+        csv_cells(&mut csv, Some(&disturbed()));
         csv.end_row();
         csv_cells(
             &mut csv,
             Some(&Quality {
                 relative_heading_unconfirmed_share: None,
                 accelerometer_offset_share: None,
-                ..clean()
+                ..disturbed()
             }),
         );
         csv.end_row();
@@ -106,9 +107,9 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(
             lines[0],
-            "2.60,yes,0.1200,0.0000,0.0120,0.0000,3,0.0015,0.0000"
+            "7.25,no,0.3000,0.0500,0.2500,0.1250,0,0.0000,0.5000"
         );
-        assert_eq!(lines[1], "2.60,yes,0.1200,0.0000,,0.0000,3,0.0015,");
+        assert_eq!(lines[1], "7.25,no,0.3000,0.0500,,0.1250,0,0.0000,");
         assert_eq!(lines[2], ",".repeat(CSV_COLUMNS.len() - 1));
     }
 }

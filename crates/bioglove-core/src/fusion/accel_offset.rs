@@ -21,13 +21,14 @@
 //! means' own noise ([`STILL_NOISE_G`]). One pose sees only the part along gravity, which changes
 //! nothing there; poses in other directions then show the parts that tilt the estimate, and
 //! opposite poses tell an offset from a scale error. The power-on pose is one more still pose
-//! whose mean is known: the glove's calibration made it read exactly 1 g on z (so b = ẑ − (I + E)u₀
-//! for that pose's gravity direction u₀: the offset along z is tied to the z scale error, and a
-//! board within a few degrees of level leaves almost none). It enters the fit as a reading ẑ,
-//! within the zero-g drift of the warm-up since then ([`POWER_ON_NOISE_G`]); `bench sim --seeds 6`:
-//! rows over the targets ideal 317 → 309, `misaligned_calibrated` 273 → 252, `disturbance_at_start`
-//! 255 → 245, `inhomogeneous_field` 244 → 232 (a σ of 2 or 10 mg changes them by 4 rows at most). A fit beyond [`MAX_OFFSET_G`] is not an
-//! offset of this kind and is not applied. `bench sim --seeds 6`, `misaligned_calibrated`: 291 rows
+//! whose mean is known: the glove's calibration made it read exactly 1 g on z (so
+//! b = ẑ − (I + E)u₀ for that pose's gravity direction u₀: the offset along z is tied to the z
+//! scale error, and a board within a few degrees of level leaves almost none across z). It
+//! enters the fit as a reading ẑ, within the zero-g drift of the warm-up since then
+//! ([`POWER_ON_NOISE_G`]); `bench sim --seeds 6`: rows over the targets ideal 317 → 309,
+//! `misaligned_calibrated` 273 → 252, `disturbance_at_start` 255 → 245, `inhomogeneous_field`
+//! 244 → 232 (a σ of 2 or 10 mg changes them by 4 rows at most). A fit beyond [`MAX_OFFSET_G`]
+//! is not an offset of this kind and is not applied. `bench sim --seeds 6`, `misaligned_calibrated`: 291 rows
 //! over the targets with the offset alone, 274 with scale and cross-axis (other conditions within a
 //! row). What the estimate leaves of the latest still window's strength
 //! ([`AccelOffset::still_strength_error_g`]) is the session's cue for a glove switched on far

@@ -926,8 +926,8 @@ impl EvaluationSession {
 
     /// The current orientation of an IMU's sensor (sensor → earth, NWU), as the wrist angles see
     /// it: the hand's carries the relative heading the guard kept at the latest pair (the turn
-    /// about the vertical of [`crate::wrist::GuardOutput::correction_deg`]), so the two orientations' relative
-    /// one is the wrist's also where the field at one IMU was refused.
+    /// about the vertical of [`crate::wrist::GuardOutput::correction_deg`]), so the relative
+    /// orientation of the two is the wrist's also where the field at one IMU was refused.
     pub fn orientation(&self, imu: ImuId) -> UnitQuaternion<f64> {
         let filtered = self.filter_orientation(imu);
         match imu {
