@@ -23,8 +23,9 @@ use anyhow::{Context, bail};
 use bioglove_core::accuracy::{
     OrientationError, RmseAccumulator, mean_error, nwu_to_enu, orientation_error,
 };
-use bioglove_core::fusion::{FilterConfig, MagGate};
-use bioglove_core::profile::DeviceProfile;
+use bioglove_core::fusion::{FilterConfig, ImuTracker, MagGate};
+use bioglove_core::profile::{DeviceProfile, MagAxisMapping};
+use bioglove_core::{ImuId, ImuSample};
 use flate2::read::GzDecoder;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::Serialize;
@@ -59,6 +60,12 @@ pub struct BenchBroadArgs {
     /// rejected readings give IMU-only updates. Off by default, as in BROAD's reference runs.
     #[arg(long)]
     pub mag_gate: bool,
+    /// Run each filter inside the product's `ImuTracker`, as an evaluation session does: its
+    /// sample clock and its full magnetometer gate (strength, dip and heading-innovation tests;
+    /// with one IMU there is no peer). Its accelerometer-offset estimate, which models the glove's
+    /// power-on calibration, is off.
+    #[arg(long, conflicts_with_all = ["mag_gate", "ahrs_zero_gyro_skip"])]
+    pub tracker: bool,
     /// Emulate a quirk of the Python `ahrs` package behind BROAD's Madgwick/Mahony figures: when
     /// the gyro reads exactly zero the sample is skipped (previous orientation, no correction).
     #[arg(long)]
@@ -223,8 +230,10 @@ pub fn parse_trial(name: String, reader: impl BufRead) -> anyhow::Result<Trial> 
 /// Options of one run beyond the filter itself.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RunOptions {
-    /// Gate the magnetometer like `ImuTracker`.
+    /// Gate the magnetometer like `ImuTracker`'s norm-only test.
     pub mag_gate: bool,
+    /// Run the filter inside `ImuTracker` (see [`BenchBroadArgs::tracker`]).
+    pub tracker: bool,
     /// Skip samples whose gyro is exactly zero (Python `ahrs` behaviour).
     pub ahrs_zero_gyro_skip: bool,
 }
@@ -235,6 +244,9 @@ pub fn run_filter(
     config: &FilterConfig,
     options: RunOptions,
 ) -> Vec<UnitQuaternion<f64>> {
+    if options.tracker {
+        return run_tracker(trial, config);
+    }
     let mut filter = config.build();
     let mut gate = MagGate::new(DeviceProfile::GLOVE.mag_full_scale_mg);
     let mut out = Vec::with_capacity(trial.len());
@@ -255,6 +267,31 @@ pub fn run_filter(
         out.push(nwu_to_enu(&q));
     }
     out
+}
+
+/// [`run_filter`] through [`ImuTracker`]: the trial's rows as samples of one IMU, one period
+/// apart, its field already in the sensor's axes.
+fn run_tracker(trial: &Trial, config: &FilterConfig) -> Vec<UnitQuaternion<f64>> {
+    let profile = DeviceProfile {
+        nominal_rate_hz: 1.0 / trial.ts_s,
+        fallback_dt_s: trial.ts_s,
+        mag_axes: MagAxisMapping::Aligned,
+        ..DeviceProfile::GLOVE
+    };
+    let mut tracker = ImuTracker::new(*config, profile);
+    tracker.set_accel_offset_estimation(false);
+    (0..trial.len())
+        .map(|k| {
+            let sample = ImuSample {
+                imu: ImuId::Hand,
+                t_s: k as f64 * trial.ts_s,
+                accel_g: trial.acc[k] / G_M_S2,
+                gyro_dps: trial.gyr[k] * (180.0 / std::f64::consts::PI),
+                mag_mg: trial.mag[k] * 10.0,
+            };
+            nwu_to_enu(&tracker.push(&sample))
+        })
+        .collect()
 }
 
 /// BROAD RMSEs of estimates (sensor → ENU) against a trial's reference; `None` if no row is scored.
@@ -436,6 +473,7 @@ pub fn evaluate(args: &BenchBroadArgs) -> anyhow::Result<BenchResult> {
     }
     let options = RunOptions {
         mag_gate: args.mag_gate,
+        tracker: args.tracker,
         ahrs_zero_gyro_skip: args.ahrs_zero_gyro_skip,
     };
 
@@ -579,11 +617,23 @@ mod tests {
             ],
             trial: None,
             mag_gate: false,
+            tracker: false,
             ahrs_zero_gyro_skip: false,
             json: true,
         };
         let result = evaluate(&args).unwrap();
+        // Through the product's tracker the still trial reads as still too.
+        let tracked = evaluate(&BenchBroadArgs {
+            tracker: true,
+            ..args.clone()
+        })
+        .unwrap()
+        .to_json();
         std::fs::remove_dir_all(&dir).unwrap();
+        for f in ["madgwick", "mahony", "default"] {
+            let cell = &tracked["trials"]["01_test_trial"][f];
+            assert!(cell["total"].as_f64().unwrap() < 0.5, "{f}: {cell}");
+        }
         assert_eq!(result.filters, ["madgwick", "mahony", "default"]);
         assert_eq!(result.trials["01_test_trial"].rows, 3);
         let json = result.to_json();

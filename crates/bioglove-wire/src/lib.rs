@@ -3,7 +3,8 @@
 //! The JSON bodies of BioGlove's REST API under [`API_PREFIX`], in one small crate that the
 //! server and the browser client (WASM) both compile, so the two cannot disagree about a field.
 //! It also holds the rules an upload must pass ([`EvaluationUpload::validate`]): the client checks
-//! before it sends, the server checks again before it stores.
+//! before it sends, the server checks again before it stores; and the quality marks in a
+//! clinician's words ([`marks`]), so the evaluation page shows them as the detail page will.
 //!
 //! Field names follow the thesis app's upload (SPEC §6). Every request type refuses unknown
 //! fields, so a misspelt field is an error and not a silently missing value. New fields are
