@@ -433,6 +433,27 @@ async fn evaluation_page_records_over_bluetooth_and_uploads_through_the_outbox()
         lost_line.is_some_and(|(_, v)| !v.starts_with("0 ")),
         "{dialog_marks:?}"
     );
+    // The summary line is there exactly when a mark is flagged, and says how many.
+    let flags = js(
+        &c,
+        "const r = document.getElementById('finish-quality'); \
+         return [r.querySelector('.doubt-summary').hidden, r.querySelectorAll('tr.doubt').length, \
+         r.querySelector('.doubt-summary').textContent]",
+    )
+    .await;
+    eprintln!("finish dialog's marks: {dialog_marks:?}, flagged {flags}");
+    let flagged = flags[1].as_u64().unwrap();
+    assert_eq!(flags[0].as_bool(), Some(flagged == 0), "{flags}");
+    if flagged > 0 {
+        let text = flags[2].as_str().unwrap();
+        assert!(
+            text.contains(&format!(
+                "{flagged} of {} marks flagged",
+                dialog_marks.len()
+            )),
+            "{flags}"
+        );
+    }
     shot(&c, "eval-3-finish-dialog").await;
     assert_accessible(&c, "evaluation page, finish dialog").await;
     for (field, truth) in expected {

@@ -8,8 +8,8 @@
 //! constraint kept where its field was refused, so the two give the angles of the row, see
 //! [`EvaluationSession::orientation`]), the three signed wrist angles in degrees, named by
 //! anatomy (+ flexion, + ulnar deviation, + pronation), and last the hand filter's own
-//! orientation, from its own magnetometer (what `tune` studies). With `--json`, a summary with the maxima
-//! as the evaluation session computes them. Limb and placement default to those the raw log
+//! orientation, from its own magnetometer (what `tune` studies). With `--json`, a summary with
+//! the maxima as the evaluation session computes them. Limb and placement default to those the raw log
 //! records; method and filter default to the current defaults, which is the point of a replay.
 //!
 //! Files in the thesis's own log format (`*ax;…;mz#roll;pitch;yaw#` lines, no times) replay as

@@ -51,7 +51,7 @@ export function renderQuality(root, shown) {
   root.dataset.shown = key;
   const summary = root.querySelector('.doubt-summary');
   summary.hidden = shown.doubts === 0;
-  summary.textContent = '⚠ ' + shown.doubts + ' of ' + shown.lines.length + ' marks flagged: check before relying on the angles.';
+  summary.replaceChildren(warningSign(), ' ' + shown.doubts + ' of ' + shown.lines.length + ' marks flagged: check before relying on the angles.');
   root.querySelector('tbody').replaceChildren(...shown.lines.map((l) => {
     const tr = document.createElement('tr');
     if (l.doubt) { tr.className = 'doubt'; }
@@ -64,12 +64,20 @@ export function renderQuality(root, shown) {
     if (l.doubt) {
       const strong = document.createElement('strong');
       strong.className = 'doubt-mark';
-      strong.textContent = '⚠ ' + l.doubt;
+      strong.append(warningSign(), ' ' + l.doubt);
       caution.append(strong);
     }
     tr.append(th, value, caution);
     return tr;
   }));
+}
+
+/** The warning sign before a flagged mark, hidden from screen readers (the words say it). */
+function warningSign() {
+  const span = document.createElement('span');
+  span.setAttribute('aria-hidden', 'true');
+  span.textContent = '⚠';
+  return span;
 }
 
 /** The maximum of a movement (the core's Maxima field names). */
