@@ -911,6 +911,131 @@ fn tracker_gate_rejects_a_turned_field_of_unchanged_strength_and_keeps_the_headi
 }
 
 #[test]
+fn tracker_does_not_keep_a_heading_from_a_start_field_the_other_imu_never_saw() {
+    // Switched on beside a steel table: for its first 4 s the hand IMU reads the Earth's field
+    // plus 420 mG across and against its horizontal part (the heading it implies is about 100°
+    // off; strength and dip change by less than the gate's tolerances), then
+    // the plain Earth's field. The forearm IMU sits in a field of its own all along (150 mG
+    // more downward: strength and dip differ from the hand's), so the two never agree. The
+    // gate refuses the true field at first (its reference is the start's); with nothing having
+    // confirmed that reference, it must let the true field in after a re-seed, not wait for
+    // the 5 minutes it gives a disturbance at one IMU.
+    let profile = DeviceProfile::GLOVE;
+    let base = tb(10.0, -20.0, 40.0);
+    let table = Vector3::new(-300.0, 300.0, 0.0);
+    let peer = MagObservation::new(
+        &(field_nwu() + Vector3::new(0.0, 0.0, -150.0)),
+        Some(&Vector3::z()),
+    );
+    let wire = |v: Vector3<f64>| profile.mag_axes.to_wire_axes(v);
+    // Turning back and forth about the vertical (±40°, 8 s period): the field is seen from
+    // several sides, at most 31 °/s.
+    let yaw_deg = |t: f64| 40.0 * (std::f64::consts::TAU * t / 8.0).sin();
+    let yaw_rate_dps =
+        |t: f64| 40.0 * std::f64::consts::TAU / 8.0 * (std::f64::consts::TAU * t / 8.0).cos();
+    for cfg in configs() {
+        let mut tracker = ImuTracker::new(cfg, profile);
+        let mut worst_after_60s: f64 = 0.0;
+        let mut first_error = f64::NAN;
+        for k in 0..=(70.0 / DT_22HZ) as usize {
+            let t = k as f64 * DT_22HZ;
+            let truth =
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_deg(t).to_radians()) * base;
+            let gyro = truth.inverse() * Vector3::new(0.0, 0.0, yaw_rate_dps(t));
+            let beside_table = ((4.5 - t) / 0.5).clamp(0.0, 1.0);
+            let mag = truth.inverse() * (field_nwu() + table * beside_table);
+            let a = truth.inverse() * Vector3::z();
+            let q = tracker.push_with_peer(&sample(t, a, gyro, wire(mag)), peer);
+            if k == 0 {
+                first_error = angle_deg(&q, &truth);
+            }
+            if t >= 60.0 {
+                worst_after_60s = worst_after_60s.max(angle_deg(&q, &truth));
+            }
+        }
+        println!(
+            "{}: {first_error}° at the start, {worst_after_60s}° after 60 s",
+            cfg.name()
+        );
+        assert!(
+            first_error > 60.0,
+            "{}: the table hardly turned the start: {first_error}°",
+            cfg.name()
+        );
+        // (Mahony's gain turns a heading this far off back at about 2 °/s.)
+        assert!(
+            worst_after_60s < 10.0,
+            "{}: still {worst_after_60s}° off after 60 s ({:?})",
+            cfg.name(),
+            tracker.mag_gate()
+        );
+    }
+}
+
+#[test]
+fn tracker_hands_a_field_both_imus_agree_on_to_vqf_at_once() {
+    // As above, but beside the table for 12 s, its field 43 % stronger than the Earth's, and the
+    // forearm IMU in the plain Earth's field: once the table's field is gone the two agree, the
+    // gate re-seeds after 5 s, and VQF, whose own reference is by then the table's field, must
+    // take the new one at once instead of refusing it for up to a minute more.
+    let profile = DeviceProfile::GLOVE;
+    let base = tb(10.0, -20.0, 40.0);
+    let table = Vector3::new(-300.0, 300.0, -200.0);
+    let peer = MagObservation::new(&field_nwu(), Some(&Vector3::z()));
+    let wire = |v: Vector3<f64>| profile.mag_axes.to_wire_axes(v);
+    let yaw_deg = |t: f64| 40.0 * (std::f64::consts::TAU * t / 8.0).sin();
+    let yaw_rate_dps =
+        |t: f64| 40.0 * std::f64::consts::TAU / 8.0 * (std::f64::consts::TAU * t / 8.0).cos();
+    let mut tracker = ImuTracker::new(FilterConfig::vqf_default(), profile);
+    let mut reseeded_at = None;
+    let mut worst_late: f64 = 0.0;
+    for k in 0..=(60.0 / DT_22HZ) as usize {
+        let t = k as f64 * DT_22HZ;
+        let truth =
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_deg(t).to_radians()) * base;
+        let gyro = truth.inverse() * Vector3::new(0.0, 0.0, yaw_rate_dps(t));
+        let beside_table = ((12.5 - t) / 0.5).clamp(0.0, 1.0);
+        let mag = truth.inverse() * (field_nwu() + table * beside_table);
+        let a = truth.inverse() * Vector3::z();
+        let q = tracker.push_with_peer(&sample(t, a, gyro, wire(mag)), peer);
+        if reseeded_at.is_none() && tracker.mag_gate().reseeds() > 0 {
+            reseeded_at = Some(t);
+        }
+        // VQF's heading gain (τ_mag 9 s) turns 100° back under 5° in about 30 s.
+        if reseeded_at.is_some_and(|r| t > r + 30.0) {
+            worst_late = worst_late.max(angle_deg(&q, &truth));
+        }
+    }
+    let reseeded_at = reseeded_at.expect("the gate re-seeds");
+    assert!((17.0..19.0).contains(&reseeded_at), "{reseeded_at} s");
+    assert!(tracker.mag_gate().reference_confirmed());
+    assert!(worst_late < 5.0, "{worst_late}° off 30 s after the re-seed");
+}
+
+#[test]
+fn vqf_takes_the_next_reading_as_its_field_reference_when_told_the_field_changed() {
+    // Still, then the field changes for good (30 % stronger, dip 10° steeper, heading unchanged):
+    // VQF's own test refuses it; told the field changed, it takes it at once.
+    let truth = tb(5.0, 10.0, -30.0);
+    let (a, m) = still_readings(&truth);
+    let changed = truth.inverse() * turned(Vector3::y(), 10.0, field_nwu() * 1.3);
+    for told in [false, true] {
+        let mut f = Vqf::default();
+        for _ in 0..220 {
+            f.update(a, Vector3::zeros(), Some(m), DT_22HZ);
+        }
+        f.update(a, Vector3::zeros(), Some(changed), DT_22HZ);
+        assert!(f.mag_disturbance_detected());
+        if told {
+            f.accept_new_field();
+        }
+        f.update(a, Vector3::zeros(), Some(changed), DT_22HZ);
+        assert_eq!(f.mag_disturbance_detected(), !told);
+        assert!(angle_deg(&f.orientation(), &truth) < 0.5);
+    }
+}
+
+#[test]
 fn tracker_starts_again_from_the_first_reading_after_a_dropout() {
     // A still forearm for 2 s, a 4 s dropout during which the limb turned by 90° about
     // vertical and tilted by 40°, then still again. The first frame after the gap must give the

@@ -15,6 +15,12 @@
 //! the median settling time, the mean error after 30 s, and the share of pairs whose error is
 //! over [`SETTLED_DEG`] while the session says the relative heading is trustworthy (neither held
 //! nor unconfirmed: the honesty of the quality mark).
+//!
+//! `--score sensors` scores the two trackers' own orientations instead of the session's segments
+//! (what any two-IMU use of [`bioglove_core::fusion::ImuTracker`] gets, without the wrist's
+//! constraint), and `--forearm-field-mg` adds a vertical field at the forearm IMU for the whole
+//! case, so that the two IMUs never see the same field (as where the field varies from place to
+//! place around the limb).
 
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -66,6 +72,24 @@ pub struct BenchStartupArgs {
     /// The glove's loop rate, Hz (its own is about 22; other IMUs run at 40 or more).
     #[arg(long, default_value_t = Timing::GLOVE.rate_hz)]
     pub rate_hz: f64,
+    /// What is scored: the session's segments (the wrist angles' hand and forearm) or the two
+    /// trackers' own sensor orientations.
+    #[arg(long, value_enum, default_value = "segments")]
+    pub score: Scored,
+    /// A field added at the forearm IMU from before the first frame to the end, mG: vertical
+    /// (downward in even cases, upward in odd ones), so it changes the forearm's field strength
+    /// and dip but not the heading it gives.
+    #[arg(long, default_value_t = 0.0)]
+    pub forearm_field_mg: f64,
+}
+
+/// What the start-up benchmark scores (`--score`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Scored {
+    /// The session's hand and forearm segments, from which the wrist angles come.
+    Segments,
+    /// The two trackers' own sensor orientations (each from its own magnetometer).
+    Sensors,
 }
 
 /// What was drawn for one case.
@@ -155,12 +179,31 @@ pub fn draw_case(seed: u64, scenarios: &[Scenario], index: usize) -> Case {
     }
 }
 
-fn sim_config(case: &Case, duration_s: f64, rate_hz: f64) -> SimConfig {
+fn sim_config(case: &Case, duration_s: f64, rate_hz: f64, forearm_field_mg: f64) -> SimConfig {
     // At full strength before the first frame: its approach ends at 0 s.
     let hold_s = match case.leaves_at_s {
         Some(t) => t,
         None => duration_s + 1.0,
     };
+    let mut disturbances = vec![MagneticDisturbance {
+        imu: ImuId::Hand,
+        start_s: -case.ramp_s,
+        ramp_s: case.ramp_s,
+        hold_s,
+        peak_mg: case.strength_mg,
+        direction_earth: case.direction,
+    }];
+    if forearm_field_mg != 0.0 {
+        let down = case.seed.is_multiple_of(2);
+        disturbances.push(MagneticDisturbance {
+            imu: ImuId::Arm,
+            start_s: -1.0,
+            ramp_s: 1.0,
+            hold_s: duration_s + 1.0,
+            peak_mg: forearm_field_mg,
+            direction_earth: [0.0, 0.0, if down { -1.0 } else { 1.0 }],
+        });
+    }
     SimConfig {
         seed: case.seed,
         limb: Limb::Right,
@@ -170,14 +213,7 @@ fn sim_config(case: &Case, duration_s: f64, rate_hz: f64) -> SimConfig {
             rate_hz,
             ..Timing::GLOVE
         },
-        disturbances: vec![MagneticDisturbance {
-            imu: ImuId::Hand,
-            start_s: -case.ramp_s,
-            ramp_s: case.ramp_s,
-            hold_s,
-            peak_mg: case.strength_mg,
-            direction_earth: case.direction,
-        }],
+        disturbances,
         ..SimConfig::default()
     }
 }
@@ -188,9 +224,14 @@ fn run_case(
     case: &Case,
     scenario: &Scenario,
     filters: &[(String, FilterConfig)],
-    rate_hz: f64,
+    args: &BenchStartupArgs,
 ) -> anyhow::Result<Vec<CaseResult>> {
-    let config = sim_config(case, scenario.duration_s, rate_hz);
+    let config = sim_config(
+        case,
+        scenario.duration_s,
+        args.rate_hz,
+        args.forearm_field_mg,
+    );
     let sim = simulate(scenario, &config).with_context(|| format!("simulating case {index}"))?;
     let mut out = Vec::new();
     for (name, filter) in filters {
@@ -202,14 +243,25 @@ fn run_case(
         // (time, |error|, trusted)
         let mut errors: Vec<(f64, f64, bool)> = Vec::new();
         for_each_scored_pair(&sim, &config.profile, &mut session, |session, row| {
-            if let Some(seg) = session.last_segments() {
-                let e = relative_heading_error_deg(
-                    &seg.hand,
-                    &seg.arm,
-                    &row.q_hand_segment,
-                    &row.q_arm_segment,
-                );
-                errors.push((row.t_s, e.abs(), session.relative_heading_trusted()));
+            let trusted = session.relative_heading_trusted();
+            let e = match args.score {
+                Scored::Segments => session.last_segments().map(|seg| {
+                    relative_heading_error_deg(
+                        &seg.hand,
+                        &seg.arm,
+                        &row.q_hand_segment,
+                        &row.q_arm_segment,
+                    )
+                }),
+                Scored::Sensors => Some(relative_heading_error_deg(
+                    &session.filter_orientation(ImuId::Hand),
+                    &session.filter_orientation(ImuId::Arm),
+                    &row.q_hand_sensor,
+                    &row.q_arm_sensor,
+                )),
+            };
+            if let Some(e) = e {
+                errors.push((row.t_s, e.abs(), trusted));
             }
             Ok::<_, anyhow::Error>(ControlFlow::Continue(()))
         })?;
@@ -284,7 +336,7 @@ pub fn bench(args: &BenchStartupArgs) -> anyhow::Result<StartupReport> {
             &cases[i],
             by_name[cases[i].scenario.as_str()],
             &filters,
-            args.rate_hz,
+            args,
         )
     });
     let mut rows = Vec::new();
@@ -312,8 +364,20 @@ pub fn summary_text(report: &StartupReport, args: &BenchStartupArgs) -> String {
     let _ = writeln!(
         s,
         "Relative heading after a disturbed start-up: {} cases (field at the hand 25–100 % of the \
-         Earth's, any direction; half leave, half stay)\n",
-        report.cases.len()
+         Earth's, any direction; half leave, half stay){}; scored: {}\n",
+        report.cases.len(),
+        if args.forearm_field_mg != 0.0 {
+            format!(
+                "; {:.0} mG more at the forearm, vertical, throughout",
+                args.forearm_field_mg
+            )
+        } else {
+            String::new()
+        },
+        match args.score {
+            Scored::Segments => "the session's segments",
+            Scored::Sensors => "the trackers' own sensor orientations",
+        }
     );
     let _ = writeln!(
         s,
@@ -348,7 +412,7 @@ pub fn summary_text(report: &StartupReport, args: &BenchStartupArgs) -> String {
             let wrong: usize = rows.iter().map(|r| r.wrong_but_trusted).sum();
             let _ = writeln!(
                 s,
-                "| {filter} | {} | {} | {:.0} % | {:.0} % | {:.0} % | {:.0} % | {} | {} | {:.1} % |",
+                "| {filter} | {} | {} | {:.0} % | {:.0} % | {:.0} % | {:.0} % | {} | {} | {} |",
                 rows.len(),
                 match leaves {
                     None => "all",
@@ -365,7 +429,12 @@ pub fn summary_text(report: &StartupReport, args: &BenchStartupArgs) -> String {
                     "never".into()
                 },
                 stats::mean(&late).map_or("–".into(), |v| format!("{v:.1}°")),
-                100.0 * wrong as f64 / pairs.max(1) as f64,
+                // The session's mark speaks of its segments, not of the sensors.
+                match args.score {
+                    Scored::Segments =>
+                        format!("{:.1} %", 100.0 * wrong as f64 / pairs.max(1) as f64),
+                    Scored::Sensors => "–".into(),
+                },
             );
         }
     }
@@ -433,6 +502,35 @@ mod tests {
         let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 40f64.to_radians());
         let e = relative_heading_error_deg(&(turn * hand), &arm, &hand, &arm);
         assert!((e - 40.0).abs() < 1e-9, "{e}");
+    }
+
+    #[test]
+    fn the_forearm_field_is_vertical_both_ways_and_lasts_the_whole_case() {
+        let scenarios = vec![Scenario::by_name("random").unwrap()];
+        let duration = scenarios[0].duration_s;
+        let cases: Vec<Case> = (1..=2).map(|k| draw_case(k, &scenarios, 0)).collect();
+        assert_eq!(
+            sim_config(&cases[0], duration, 22.0, 0.0)
+                .disturbances
+                .len(),
+            1
+        );
+        let mut signs = Vec::new();
+        for case in &cases {
+            let config = sim_config(case, duration, 22.0, 150.0);
+            let [hand, arm] = &config.disturbances[..] else {
+                panic!("{:?}", config.disturbances);
+            };
+            assert_eq!((hand.imu, arm.imu), (ImuId::Hand, ImuId::Arm));
+            assert_eq!(arm.peak_mg, 150.0);
+            let [x, y, z] = arm.direction_earth;
+            assert_eq!((x, y, z.abs()), (0.0, 0.0, 1.0));
+            signs.push(z);
+            for t in [0.0, 0.5 * duration, duration] {
+                assert_eq!(arm.envelope(t), 1.0, "at {t} s");
+            }
+        }
+        assert_eq!(signs[0], -signs[1]);
     }
 
     #[test]

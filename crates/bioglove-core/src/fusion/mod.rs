@@ -138,6 +138,12 @@ pub trait OrientationFilter: Send {
     fn heading_offset_rad(&self) -> Option<f64> {
         None
     }
+
+    /// Says that the field has changed for good (the tracker's gate has re-seeded its reference
+    /// to the current field): a filter that keeps its own field reference and refuses readings
+    /// far from it takes the next reading as the new reference instead of refusing it again.
+    /// Filters without such a reference ignore it.
+    fn accept_new_field(&mut self) {}
 }
 
 /// Which filter, with its gains. Serialisable so a session can record what it used.

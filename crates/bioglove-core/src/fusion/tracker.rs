@@ -132,7 +132,16 @@ pub struct MagContext {
 /// within half the tolerance). Without news from the other IMU that happens after
 /// [`MagGate::RESEED_AFTER_S`] of rejections in a row. When the other IMU's latest reading
 /// disagrees with this one (strength or dip differ by more than half the tolerances), the
-/// disturbance is local and re-seeding waits for [`MagGate::RESEED_LOCAL_AFTER_S`] instead.
+/// disturbance is local and re-seeding waits for [`MagGate::RESEED_LOCAL_AFTER_S`] instead, but
+/// only for a reference the other IMU has confirmed (an accepted reading of this IMU agreed with
+/// its latest one: both saw the room's field). A reference nothing confirmed may itself be the
+/// disturbance, such as a field taken at power-on beside a steel table or in a field that varies
+/// from place to place; holding on to it would keep the heading it gave for the whole
+/// evaluation, so it is re-seeded after [`MagGate::RESEED_AFTER_S`] like any other
+/// (`bench startup --cases 200 --score sensors --forearm-field-mg 150`, the trackers' own relative
+/// heading where the hand's start-up disturbance leaves while the forearm's field stays its own:
+/// settled under 10° by the end 18 % → 80 %, error after 30 s 38.6° → 19.5°; `bench sim` rows
+/// unchanged).
 ///
 /// The trade-off: while readings are rejected the heading comes from the gyro alone and drifts
 /// with its bias (a few degrees per minute after calibration); re-seeding too early lets a lasting
@@ -156,9 +165,12 @@ pub struct MagGate {
     reference_dip_deg: Option<f64>,
     dip_seed_sum_deg: f64,
     dip_seed_count: u32,
+    /// Whether the other IMU has seen the reference's field too (see the type's doc).
+    reference_confirmed: bool,
     innovation_paused: bool,
     consecutive_rejections: u32,
     rejections: u64,
+    reseeds: u64,
     last_rejection: Option<MagRejection>,
     /// Running mean of the steps between readings, s; `None` before the first usable one.
     period_s: Option<f64>,
@@ -185,9 +197,9 @@ impl MagGate {
     pub const REFERENCE_MEMORY_S: f64 = 100.0 * Self::GLOVE_PERIOD_S;
     /// Rejections in a row after which the reference restarts, s.
     pub const RESEED_AFTER_S: f64 = 5.0;
-    /// Rejections in a row after which the reference restarts while the other IMU disagrees, s
-    /// (5 min: longer than an evaluation, so a disturbance that stays near one IMU for all of it
-    /// is never taken for the room's field).
+    /// Rejections in a row after which a reference the other IMU confirmed restarts while the
+    /// other IMU disagrees, s (5 min: longer than an evaluation, so a disturbance that stays near
+    /// one IMU for all of it is never taken for the room's field).
     pub const RESEED_LOCAL_AFTER_S: f64 = 300.0;
     /// The step assumed before the gate has seen one: the glove's loop, s.
     pub const GLOVE_PERIOD_S: f64 = 1.0 / DeviceProfile::GLOVE.nominal_rate_hz;
@@ -202,9 +214,11 @@ impl MagGate {
             reference_dip_deg: None,
             dip_seed_sum_deg: 0.0,
             dip_seed_count: 0,
+            reference_confirmed: false,
             innovation_paused: false,
             consecutive_rejections: 0,
             rejections: 0,
+            reseeds: 0,
             last_rejection: None,
             period_s: None,
         }
@@ -253,6 +267,7 @@ impl MagGate {
                     // Restart on this reading; it is used from the next one on.
                     self.reference_norm_mg = Some(n);
                     self.consecutive_rejections = 0;
+                    self.reseeds += 1;
                 }
             }
         }
@@ -275,6 +290,9 @@ impl MagGate {
             Ok(()) => {
                 self.consecutive_rejections = 0;
                 if let Some(o) = observation {
+                    if context.peer.is_some_and(|p| o.agrees_within(&p, 0.5)) {
+                        self.reference_confirmed = true;
+                    }
                     self.track_norm(o.norm_mg);
                     if let Some(dip) = o.dip_deg {
                         self.track_dip(dip);
@@ -304,7 +322,7 @@ impl MagGate {
                 // Half the tolerances: the end of a disturbance's withdrawal, still a few degrees
                 // off, must not become the new reference.
                 let local = context.peer.is_some_and(|p| !o.agrees_within(&p, 0.5));
-                let limit = self.readings_in(if local {
+                let limit = self.readings_in(if local && self.reference_confirmed {
                     Self::RESEED_LOCAL_AFTER_S
                 } else {
                     Self::RESEED_AFTER_S
@@ -315,8 +333,10 @@ impl MagGate {
                     self.reference_dip_deg = o.dip_deg;
                     self.dip_seed_sum_deg = 0.0;
                     self.dip_seed_count = 0;
+                    self.reference_confirmed = context.peer.is_some() && !local;
                     self.innovation_paused = true;
                     self.consecutive_rejections = 0;
+                    self.reseeds += 1;
                 }
             }
         }
@@ -415,6 +435,16 @@ impl MagGate {
         self.rejections
     }
 
+    /// Whether the other IMU has seen the reference's field too (see the type's doc).
+    pub fn reference_confirmed(&self) -> bool {
+        self.reference_confirmed
+    }
+
+    /// Times the reference restarted on the current field after a run of rejections.
+    pub fn reseeds(&self) -> u64 {
+        self.reseeds
+    }
+
     /// Rejections in a row up to the last reading (0 if it was used).
     pub fn consecutive_rejections(&self) -> u32 {
         self.consecutive_rejections
@@ -441,7 +471,13 @@ impl MagGate {
 ///   disturbances.
 /// - [`ImuTracker::push_with_peer`] also passes the other IMU's latest [`MagObservation`], which
 ///   tells a local disturbance (the two disagree) from a changed room (they agree) when deciding
-///   to re-seed the gate.
+///   to re-seed the gate. A re-seed on a field the other IMU sees too is passed on to the filter
+///   ([`OrientationFilter::accept_new_field`]): VQF, which keeps a field reference of its own,
+///   would otherwise refuse the room's field for up to a minute more after a disturbed start.
+///   `bench startup --cases 200 --score sensors`, cases whose disturbance leaves: settled by the
+///   end 86 % → 99 %, error after 30 s 18.3° → 13.1°; BROAD through the tracker (no peer)
+///   unchanged; `bench sim --seeds 6`, rows over the targets disturbed at start-up 245 → 240, the
+///   other conditions unchanged.
 /// - dt is the loop period measured from the receive times ([`SampleClock`]): notifications
 ///   that arrive in bursts do not make the steps uneven. After frames of this IMU were lost
 ///   ([`ImuTracker::note_lost_frames`]), the step spans them. The period measured so far (the
@@ -574,11 +610,19 @@ impl ImuTracker {
             context.heading_innovation_deg = None;
         }
         self.last_observation = MagObservation::new(&mag, context.up_sensor.as_ref());
+        let reseeds = self.gate.reseeds();
         let mag = self
             .gate
             .check_in_context(&mag, &context, dt)
             .ok()
             .map(|()| mag);
+        if self.gate.reseeds() > reseeds && self.gate.reference_confirmed() {
+            // The gate has taken the field for the room's, the other IMU seeing the same: a
+            // filter that judges readings against a reference of its own must take it too, not
+            // refuse it for up to a minute more. (Without that evidence the filter's own, slower
+            // acceptance stays in charge.)
+            self.filter.accept_new_field();
+        }
         if long_gap
             && mag.is_some()
             && self.filter.is_initialised()
@@ -973,9 +1017,14 @@ mod tests {
         assert!((g.reference_dip_deg().unwrap() - 40.0).abs() < 1e-9);
         assert_eq!(g.check_in_context(&moved, &flat(moved_seen), DT), Ok(()));
 
-        // A local disturbance: the other IMU still sees the old field; the gate holds out.
+        // A local disturbance: the other IMU still sees the old field, which it saw with this
+        // one before; the gate holds out.
         let mut g = MagGate::new(48_000.0);
         seed(&mut g);
+        assert_eq!(
+            g.check_in_context(&field(60.0, 0.0), &flat(still_seen), DT),
+            Ok(())
+        );
         for _ in 0..g.readings_in(MagGate::RESEED_LOCAL_AFTER_S) - 1 {
             assert_eq!(
                 g.check_in_context(&moved, &flat(still_seen), DT),
@@ -987,6 +1036,25 @@ mod tests {
         assert!(g.check_in_context(&moved, &flat(still_seen), DT).is_err());
         assert!((g.reference_dip_deg().unwrap() - 40.0).abs() < 1e-9);
         assert_eq!(g.check_in_context(&moved, &flat(still_seen), DT), Ok(()));
+
+        // The same disturbance while the other IMU has never seen this one's reference field:
+        // that reference may be the disturbance itself, and is re-seeded as any other.
+        let mut g = MagGate::new(48_000.0);
+        seed(&mut g);
+        for _ in 0..g.readings_in(MagGate::RESEED_AFTER_S) {
+            assert_eq!(
+                g.check_in_context(
+                    &moved,
+                    &flat(still_seen.map(|o| MagObservation {
+                        norm_mg: 1.3 * o.norm_mg,
+                        ..o
+                    })),
+                    DT
+                ),
+                Err(MagRejection::DipOutOfRange)
+            );
+        }
+        assert!((g.reference_dip_deg().unwrap() - 40.0).abs() < 1e-9);
 
         // After a re-seed the innovation test waits until the heading has come back.
         let drifted = MagContext {

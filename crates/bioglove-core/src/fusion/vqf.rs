@@ -14,7 +14,10 @@
 //!   deviations of gyro and accelerometer from their low-passed values) and in motion (from the
 //!   inclination corrections).
 //! - Magnetic disturbances are detected from the field's norm and dip against an accepted
-//!   reference; while disturbed the heading comes from the gyro alone, for up to 60 s.
+//!   reference; while disturbed the heading comes from the gyro alone, for up to 60 s, unless a
+//!   new field has stayed steady for 20 s of motion. [`OrientationFilter::accept_new_field`]
+//!   (the tracker's gate has evidence that the field changed for good) makes the next reading
+//!   the reference at once, as that acceptance does.
 //!
 //! # The crate
 //!
@@ -125,6 +128,9 @@ pub struct Vqf {
     step_model: StepModel,
     /// The previous step's bias-corrected rotation vector, rad (for the coning term).
     previous_step_rad: Option<Vector3<f64>>,
+    /// The next magnetometer reading becomes the field reference
+    /// ([`OrientationFilter::accept_new_field`]).
+    new_field_pending: bool,
 }
 
 /// How a reading relates to the step that ends with it, for rates where one step turns the sensor
@@ -221,6 +227,7 @@ impl Vqf {
             initialised: false,
             step_model,
             previous_step_rad: None,
+            new_field_pending: false,
         }
     }
 
@@ -364,6 +371,24 @@ impl Vqf {
             fixed.normalize();
             self.filter.state_mut().acc_quat = fixed;
         }
+    }
+
+    /// Takes a magnetometer reading (sensor axes, as given to `update_mag`) as the field
+    /// reference, as VQF's own acceptance of a new field does: reference strength and dip from
+    /// the reading seen in the 6D earth frame, disturbance cleared, undisturbed for long enough.
+    fn take_field_reference(&mut self, mag: Vector3<f64>) {
+        let q = self.filter.quat_6d();
+        let earth = UnitQuaternion::new_normalize(Quaternion::new(q.0, q.1, q.2, q.3)) * mag;
+        let norm = earth.norm();
+        if !(norm.is_finite() && norm > 0.0) {
+            return;
+        }
+        let min_undisturbed_s = self.params.mag_min_undisturbed_time;
+        let s = self.filter.state_mut();
+        s.mag_ref_norm = norm;
+        s.mag_ref_dip = -(earth.z / norm).asin();
+        s.mag_dist_detected = false;
+        s.mag_undisturbed_t = min_undisturbed_s;
     }
 
     /// VQF's 9D estimate, sensor → ENU.
@@ -526,6 +551,9 @@ impl OrientationFilter for Vqf {
             && self.try_step(|f| f.update_acc(forward * a))
             && let Some(m) = mag
         {
+            if std::mem::take(&mut self.new_field_pending) {
+                self.take_field_reference(forward * m);
+            }
             self.try_step(|f| f.filter.update_mag((forward * m).into()));
         }
         self.orientation()
@@ -549,5 +577,9 @@ impl OrientationFilter for Vqf {
     fn heading_offset_rad(&self) -> Option<f64> {
         // quat_9d = Rz(δ) ⊗ quat_6d in ENU, and the same rotation in NWU (both about z).
         self.initialised.then(|| self.filter.state().delta)
+    }
+
+    fn accept_new_field(&mut self) {
+        self.new_field_pending = true;
     }
 }
