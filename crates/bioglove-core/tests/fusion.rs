@@ -976,8 +976,9 @@ fn tracker_does_not_keep_a_heading_from_a_start_field_the_other_imu_never_saw() 
 fn tracker_hands_a_field_both_imus_agree_on_to_vqf_at_once() {
     // As above, but beside the table for 12 s, its field 43 % stronger than the Earth's, and the
     // forearm IMU in the plain Earth's field: once the table's field is gone the two agree, the
-    // gate re-seeds after 5 s, and VQF, whose own reference is by then the table's field, must
-    // take the new one at once instead of refusing it for up to a minute more.
+    // gate re-seeds after 5 s and, a second of agreement later, takes the field for the room's;
+    // VQF, whose own reference is by then the table's field, must take it then instead of
+    // refusing it for up to a minute more.
     let profile = DeviceProfile::GLOVE;
     let base = tb(10.0, -20.0, 40.0);
     let table = Vector3::new(-300.0, 300.0, -200.0);

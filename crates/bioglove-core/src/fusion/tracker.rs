@@ -133,15 +133,15 @@ pub struct MagContext {
 /// [`MagGate::RESEED_AFTER_S`] of rejections in a row. When the other IMU's latest reading
 /// disagrees with this one (strength or dip differ by more than half the tolerances), the
 /// disturbance is local and re-seeding waits for [`MagGate::RESEED_LOCAL_AFTER_S`] instead, but
-/// only for a reference the other IMU has confirmed (an accepted reading of this IMU agreed with
-/// its latest one: both saw the room's field). A reference nothing confirmed may itself be the
-/// disturbance, such as a field taken at power-on beside a steel table or in a field that varies
-/// from place to place; holding on to it would keep the heading it gave for the whole
-/// evaluation, so it is re-seeded after [`MagGate::RESEED_AFTER_S`] like any other
-/// (`bench startup --cases 200 --score sensors --forearm-field-mg 150`, the trackers' own relative
-/// heading where the hand's start-up disturbance leaves while the forearm's field stays its own:
-/// settled under 10° by the end 18 % → 80 %, error after 30 s 38.6° → 19.5°; `bench sim` rows
-/// unchanged).
+/// only for a reference the other IMU has confirmed (this IMU's accepted readings agreed with its
+/// latest ones for [`MagGate::CONFIRM_S`] in a row: both saw the room's field). A reference
+/// nothing confirmed may itself be the disturbance, such as a field taken at power-on beside a
+/// steel table or in a field that varies from place to place; holding on to it would keep the
+/// heading it gave for the whole evaluation, so it is re-seeded after [`MagGate::RESEED_AFTER_S`]
+/// like any other (`bench startup --cases 200 --score sensors --forearm-field-mg 150`, the
+/// trackers' own relative heading where the hand's start-up disturbance leaves while the
+/// forearm's field stays its own: settled under 10° by the end 18 % → 84 %, error after 30 s
+/// 38.6° → 18.5°, with the filter told as [`ImuTracker`] says).
 ///
 /// The trade-off: while readings are rejected the heading comes from the gyro alone and drifts
 /// with its bias (a few degrees per minute after calibration); re-seeding too early lets a lasting
@@ -167,6 +167,8 @@ pub struct MagGate {
     dip_seed_count: u32,
     /// Whether the other IMU has seen the reference's field too (see the type's doc).
     reference_confirmed: bool,
+    /// Accepted readings in a row that agreed with the other IMU's.
+    agreeing_readings: u32,
     innovation_paused: bool,
     consecutive_rejections: u32,
     rejections: u64,
@@ -190,6 +192,10 @@ impl MagGate {
     pub const DIP_TOLERANCE_DEG: f64 = 10.0;
     /// Accepted heading innovation, degrees.
     pub const HEADING_TOLERANCE_DEG: f64 = 10.0;
+    /// Time for which the two IMUs' accepted readings must agree, in a row, for the reference to
+    /// count as the room's field, s: one coincidence in a field that varies from place to place
+    /// is not enough.
+    pub const CONFIRM_S: f64 = 1.0;
     /// Time over which accepted dips seed the dip reference, s.
     pub const DIP_SEED_S: f64 = 1.0;
     /// Memory of the running norm and dip references, s (a weight of 1 % per reading of the
@@ -215,6 +221,7 @@ impl MagGate {
             dip_seed_sum_deg: 0.0,
             dip_seed_count: 0,
             reference_confirmed: false,
+            agreeing_readings: 0,
             innovation_paused: false,
             consecutive_rejections: 0,
             rejections: 0,
@@ -291,7 +298,12 @@ impl MagGate {
                 self.consecutive_rejections = 0;
                 if let Some(o) = observation {
                     if context.peer.is_some_and(|p| o.agrees_within(&p, 0.5)) {
-                        self.reference_confirmed = true;
+                        self.agreeing_readings = self.agreeing_readings.saturating_add(1);
+                        if self.agreeing_readings >= self.readings_in(Self::CONFIRM_S) {
+                            self.reference_confirmed = true;
+                        }
+                    } else {
+                        self.agreeing_readings = 0;
                     }
                     self.track_norm(o.norm_mg);
                     if let Some(dip) = o.dip_deg {
@@ -308,6 +320,7 @@ impl MagGate {
             }
             Err(reason) => {
                 self.count_rejection(reason);
+                self.agreeing_readings = 0;
                 let plausible = matches!(
                     reason,
                     MagRejection::NormOutOfRange
@@ -333,7 +346,7 @@ impl MagGate {
                     self.reference_dip_deg = o.dip_deg;
                     self.dip_seed_sum_deg = 0.0;
                     self.dip_seed_count = 0;
-                    self.reference_confirmed = context.peer.is_some() && !local;
+                    self.reference_confirmed = false;
                     self.innovation_paused = true;
                     self.consecutive_rejections = 0;
                     self.reseeds += 1;
@@ -471,13 +484,14 @@ impl MagGate {
 ///   disturbances.
 /// - [`ImuTracker::push_with_peer`] also passes the other IMU's latest [`MagObservation`], which
 ///   tells a local disturbance (the two disagree) from a changed room (they agree) when deciding
-///   to re-seed the gate. A re-seed on a field the other IMU sees too is passed on to the filter
-///   ([`OrientationFilter::accept_new_field`]): VQF, which keeps a field reference of its own,
-///   would otherwise refuse the room's field for up to a minute more after a disturbed start.
+///   to re-seed the gate. When the gate's reference becomes confirmed (the other IMU sees the same
+///   field), the filter is told ([`OrientationFilter::accept_new_field`]): VQF, which keeps a
+///   field reference of its own, would otherwise refuse the room's field for up to a minute more
+///   after a disturbed start.
 ///   `bench startup --cases 200 --score sensors`, cases whose disturbance leaves: settled by the
-///   end 86 % → 99 %, error after 30 s 18.3° → 13.1°; BROAD through the tracker (no peer)
-///   unchanged; `bench sim --seeds 6`, rows over the targets disturbed at start-up 245 → 240, the
-///   other conditions unchanged.
+///   end 86 % → 99 %, error after 30 s 18.3° → 13.2°; BROAD through the tracker (no peer)
+///   unchanged; `bench sim --seeds 6`, rows over the targets: disturbed at start-up 245 → 241,
+///   after the mounting calibration 252 → 256, others within a row.
 /// - dt is the loop period measured from the receive times ([`SampleClock`]): notifications
 ///   that arrive in bursts do not make the steps uneven. After frames of this IMU were lost
 ///   ([`ImuTracker::note_lost_frames`]), the step spans them. The period measured so far (the
@@ -610,17 +624,16 @@ impl ImuTracker {
             context.heading_innovation_deg = None;
         }
         self.last_observation = MagObservation::new(&mag, context.up_sensor.as_ref());
-        let reseeds = self.gate.reseeds();
+        let confirmed = self.gate.reference_confirmed();
         let mag = self
             .gate
             .check_in_context(&mag, &context, dt)
             .ok()
             .map(|()| mag);
-        if self.gate.reseeds() > reseeds && self.gate.reference_confirmed() {
-            // The gate has taken the field for the room's, the other IMU seeing the same: a
-            // filter that judges readings against a reference of its own must take it too, not
-            // refuse it for up to a minute more. (Without that evidence the filter's own, slower
-            // acceptance stays in charge.)
+        if !confirmed && self.gate.reference_confirmed() {
+            // Both IMUs see this field: it is the room's. A filter that judges readings against
+            // a reference of its own must take it too, not refuse it for up to a minute more.
+            // (Without that evidence the filter's own, slower acceptance stays in charge.)
             self.filter.accept_new_field();
         }
         if long_gap
@@ -1021,10 +1034,15 @@ mod tests {
         // one before; the gate holds out.
         let mut g = MagGate::new(48_000.0);
         seed(&mut g);
-        assert_eq!(
-            g.check_in_context(&field(60.0, 0.0), &flat(still_seen), DT),
-            Ok(())
-        );
+        // One agreeing reading is a coincidence, a second of them the room's field.
+        for k in 0..g.readings_in(MagGate::CONFIRM_S) {
+            assert!(!g.reference_confirmed(), "after {k} readings");
+            assert_eq!(
+                g.check_in_context(&field(60.0, 0.0), &flat(still_seen), DT),
+                Ok(())
+            );
+        }
+        assert!(g.reference_confirmed());
         for _ in 0..g.readings_in(MagGate::RESEED_LOCAL_AFTER_S) - 1 {
             assert_eq!(
                 g.check_in_context(&moved, &flat(still_seen), DT),
