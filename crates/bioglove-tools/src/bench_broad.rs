@@ -66,6 +66,13 @@ pub struct BenchBroadArgs {
     /// power-on calibration, is off.
     #[arg(long, conflicts_with_all = ["mag_gate", "ahrs_zero_gyro_skip"])]
     pub tracker: bool,
+    /// With `--tracker`: a second tracker runs on this trial (a file name in `--data` containing
+    /// this text, exactly one) in step with each scored one, and the two trackers see each
+    /// other's latest field (strength and dip) as the glove's two IMUs do. BROAD's trials were
+    /// recorded in one room, so an undisturbed trial tells the gate what the room's field is;
+    /// when the peer is shorter it starts over.
+    #[arg(long, requires = "tracker")]
+    pub peer: Option<String>,
     /// Emulate a quirk of the Python `ahrs` package behind BROAD's Madgwick/Mahony figures: when
     /// the gyro reads exactly zero the sample is skipped (previous orientation, no correction).
     #[arg(long)]
@@ -229,11 +236,13 @@ pub fn parse_trial(name: String, reader: impl BufRead) -> anyhow::Result<Trial> 
 
 /// Options of one run beyond the filter itself.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct RunOptions {
+pub struct RunOptions<'a> {
     /// Gate the magnetometer like `ImuTracker`'s norm-only test.
     pub mag_gate: bool,
     /// Run the filter inside `ImuTracker` (see [`BenchBroadArgs::tracker`]).
     pub tracker: bool,
+    /// With `tracker`: the trial a second tracker runs on (see [`BenchBroadArgs::peer`]).
+    pub peer: Option<&'a Trial>,
     /// Skip samples whose gyro is exactly zero (Python `ahrs` behaviour).
     pub ahrs_zero_gyro_skip: bool,
 }
@@ -245,7 +254,7 @@ pub fn run_filter(
     options: RunOptions,
 ) -> Vec<UnitQuaternion<f64>> {
     if options.tracker {
-        return run_tracker(trial, config);
+        return run_tracker(trial, config, options.peer);
     }
     let mut filter = config.build();
     let mut gate = MagGate::new(DeviceProfile::GLOVE.mag_full_scale_mg);
@@ -270,26 +279,43 @@ pub fn run_filter(
 }
 
 /// [`run_filter`] through [`ImuTracker`]: the trial's rows as samples of one IMU, one period
-/// apart, its field already in the sensor's axes.
-fn run_tracker(trial: &Trial, config: &FilterConfig) -> Vec<UnitQuaternion<f64>> {
+/// apart, its field already in the sensor's axes; with a peer, a second tracker on the peer's
+/// rows in step, each seeing the other's latest field.
+fn run_tracker(
+    trial: &Trial,
+    config: &FilterConfig,
+    peer: Option<&Trial>,
+) -> Vec<UnitQuaternion<f64>> {
     let profile = DeviceProfile {
         nominal_rate_hz: 1.0 / trial.ts_s,
         fallback_dt_s: trial.ts_s,
         mag_axes: MagAxisMapping::Aligned,
         ..DeviceProfile::GLOVE
     };
-    let mut tracker = ImuTracker::new(*config, profile);
-    tracker.set_accel_offset_estimation(false);
+    let new_tracker = || {
+        let mut tracker = ImuTracker::new(*config, profile);
+        tracker.set_accel_offset_estimation(false);
+        tracker
+    };
+    let sample = |trial: &Trial, k: usize, imu: ImuId| ImuSample {
+        imu,
+        t_s: k as f64 * trial.ts_s,
+        accel_g: trial.acc[k % trial.len()] / G_M_S2,
+        gyro_dps: trial.gyr[k % trial.len()] * (180.0 / std::f64::consts::PI),
+        mag_mg: trial.mag[k % trial.len()] * 10.0,
+    };
+    let mut tracker = new_tracker();
+    let mut peer = peer.map(|p| (p, new_tracker()));
     (0..trial.len())
         .map(|k| {
-            let sample = ImuSample {
-                imu: ImuId::Hand,
-                t_s: k as f64 * trial.ts_s,
-                accel_g: trial.acc[k] / G_M_S2,
-                gyro_dps: trial.gyr[k] * (180.0 / std::f64::consts::PI),
-                mag_mg: trial.mag[k] * 10.0,
+            let seen = match &mut peer {
+                Some((p, other)) => {
+                    other.push_with_peer(&sample(p, k, ImuId::Arm), tracker.mag_observation());
+                    other.mag_observation()
+                }
+                None => None,
             };
-            nwu_to_enu(&tracker.push(&sample))
+            nwu_to_enu(&tracker.push_with_peer(&sample(trial, k, ImuId::Hand), seen))
         })
         .collect()
 }
@@ -441,6 +467,24 @@ impl BenchResult {
     }
 }
 
+/// The `<trial>.csv.gz` files of a folder whose names contain `containing` (all without), sorted.
+fn trial_files(dir: &Path, containing: Option<&str>) -> anyhow::Result<Vec<PathBuf>> {
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("cannot read the folder {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file() && p.to_str().is_some_and(|s| s.ends_with(".csv.gz")))
+        .filter(|p| {
+            containing.is_none_or(|t| {
+                p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.contains(t))
+            })
+        })
+        .collect();
+    paths.sort();
+    Ok(paths)
+}
+
 /// Runs the filters of `args` on the trials of `args.data` and scores them.
 pub fn evaluate(args: &BenchBroadArgs) -> anyhow::Result<BenchResult> {
     let mut filters: Vec<(String, FilterConfig)> = Vec::new();
@@ -455,25 +499,25 @@ pub fn evaluate(args: &BenchBroadArgs) -> anyhow::Result<BenchResult> {
     if filters.is_empty() {
         bail!("no filter given");
     }
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(&args.data)
-        .with_context(|| format!("cannot read the folder {}", args.data.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_file() && p.to_str().is_some_and(|s| s.ends_with(".csv.gz")))
-        .filter(|p| {
-            args.trial.as_deref().is_none_or(|t| {
-                p.file_name()
-                    .and_then(|n| n.to_str())
-                    .is_some_and(|n| n.contains(t))
-            })
-        })
-        .collect();
-    paths.sort();
+    let paths = trial_files(&args.data, args.trial.as_deref())?;
     if paths.is_empty() {
         bail!("no <trial>.csv.gz files in {}", args.data.display());
     }
+    let peer = match &args.peer {
+        Some(name) => {
+            let matching = trial_files(&args.data, Some(name))?;
+            let [path] = &matching[..] else {
+                bail!("--peer {name}: {} trials match, not one", matching.len());
+            };
+            let native = read_trial(path)?;
+            Some(native.decimate(decimation_factor(1.0 / native.ts_s, args.rate)?))
+        }
+        None => None,
+    };
     let options = RunOptions {
         mag_gate: args.mag_gate,
         tracker: args.tracker,
+        peer: peer.as_ref(),
         ahrs_zero_gyro_skip: args.ahrs_zero_gyro_skip,
     };
 
@@ -618,6 +662,7 @@ mod tests {
             trial: None,
             mag_gate: false,
             tracker: false,
+            peer: None,
             ahrs_zero_gyro_skip: false,
             json: true,
         };
@@ -629,7 +674,28 @@ mod tests {
         })
         .unwrap()
         .to_json();
+        // With a second tracker on a trial of the folder (here the same one) beside it.
+        let paired = evaluate(&BenchBroadArgs {
+            tracker: true,
+            peer: Some("test_trial".into()),
+            ..args.clone()
+        })
+        .unwrap()
+        .to_json();
+        let no_peer = evaluate(&BenchBroadArgs {
+            tracker: true,
+            peer: Some("no such trial".into()),
+            ..args.clone()
+        });
         std::fs::remove_dir_all(&dir).unwrap();
+        assert!(
+            no_peer.is_err_and(|e| e.to_string().contains("0 trials match")),
+            "a peer that names no trial"
+        );
+        for f in ["madgwick", "mahony", "default"] {
+            let cell = &paired["trials"]["01_test_trial"][f];
+            assert!(cell["total"].as_f64().unwrap() < 0.5, "{f}: {cell}");
+        }
         for f in ["madgwick", "mahony", "default"] {
             let cell = &tracked["trials"]["01_test_trial"][f];
             assert!(cell["total"].as_f64().unwrap() < 0.5, "{f}: {cell}");

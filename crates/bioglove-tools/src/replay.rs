@@ -368,6 +368,21 @@ impl DecodedInput {
         self.samples().filter(|s| s.imu == imu).copied().collect()
     }
 
+    /// Per sample of [`DecodedInput::samples_of`] `imu`, how many samples of `other` came
+    /// before it in the stream.
+    pub fn samples_before_of(&self, imu: ImuId, other: ImuId) -> Vec<usize> {
+        let mut seen = 0;
+        let mut out = Vec::new();
+        for s in self.samples() {
+            if s.imu == imu {
+                out.push(seen);
+            } else if s.imu == other {
+                seen += 1;
+            }
+        }
+        out
+    }
+
     /// Per sample of [`DecodedInput::samples_of`], how many frames of that IMU the stream's
     /// structure shows were lost just before it, counted as the evaluation session counts them
     /// (two frames of the other IMU in a row lost one; a calibration answer starts afresh), so a

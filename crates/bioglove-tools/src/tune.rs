@@ -4,7 +4,9 @@
 //! The stream is decoded once through the real wire decoder; then every grid point (Madgwick β,
 //! Mahony Kp × Ki, and on request VQF τ_acc × τ_mag with the default's step model) runs its own
 //! [`ImuTracker`](bioglove_core::fusion::ImuTracker) over the decoded samples of one IMU, on all
-//! cores. Each point's z-y-x Tait-Bryan angles are compared
+//! cores, with a tracker of the same gains on the glove's other IMU beside it when the stream has
+//! one (an evaluation session's two magnetometer gates see each other's field, and that changes
+//! what a tracker does). Each point's z-y-x Tait-Bryan angles are compared
 //! with the truth's, after removing the constant offset as the thesis did, raw and after a
 //! 3-sample moving average. The global gain is the grid point closest to the origin in
 //! (RMSE roll, RMSE pitch, RMSE yaw) space; at that gain the tool reports the static-hold RMSE,
@@ -30,7 +32,7 @@ use bioglove_core::{DeviceProfile, ImuId};
 use serde::Serialize;
 use serde_json::json;
 
-use self::eval::{ANGLES, Dataset, Metrics, OffsetMode, pool};
+use self::eval::{ANGLES, Dataset, Metrics, OffsetMode, PeerSamples, pool};
 use self::grid::{GainRange, parallel_map};
 use crate::stats::{self, BlandAltman, wrap_deg};
 
@@ -740,6 +742,15 @@ fn load_dataset(
         eprintln!("warning: {}: {w}", path.display());
     }
     let mut samples = input.samples_of(imu);
+    let other_imu = match imu {
+        ImuId::Hand => ImuId::Arm,
+        ImuId::Arm => ImuId::Hand,
+    };
+    let mut peer = PeerSamples {
+        samples: input.samples_of(other_imu),
+        lost_before: input.lost_before_of(other_imu),
+        before: input.samples_before_of(imu, other_imu),
+    };
     if samples.is_empty() {
         bail!(
             "{} holds no frames of the {} IMU",
@@ -755,6 +766,10 @@ fn load_dataset(
             s.t_s = k as f64 * dt;
         }
         lost_before.clear();
+        for (k, s) in peer.samples.iter_mut().enumerate() {
+            s.t_s = k as f64 * dt;
+        }
+        peer.lost_before.clear();
     }
     let truth = truth::TruthTable::read(truth_path)?;
     // A bare stream's times are made up from --rate: matched to a simulator truth's receive
@@ -792,6 +807,13 @@ fn load_dataset(
         DeviceProfile::GLOVE,
     )
     .and_then(|d| d.with_lost_frames(lost_before))
+    .and_then(|d| {
+        if peer.samples.is_empty() {
+            Ok(d)
+        } else {
+            d.with_peer(peer)
+        }
+    })
     .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     let scored = restrict(&dataset.scored, &aligned.covered);
     if scored.len() < 2 {

@@ -16,8 +16,8 @@
 //! - Magnetic disturbances are detected from the field's norm and dip against an accepted
 //!   reference; while disturbed the heading comes from the gyro alone, for up to 60 s, unless a
 //!   new field has stayed steady for 20 s of motion. [`OrientationFilter::accept_new_field`]
-//!   (the tracker's gate has evidence that the field changed for good) makes the next reading
-//!   the reference at once, as that acceptance does.
+//!   (the tracker's gate has evidence that the field changed for good) makes VQF accept its
+//!   candidate field after the next reading, as it would once that time had passed.
 //!
 //! # The crate
 //!
@@ -128,7 +128,7 @@ pub struct Vqf {
     step_model: StepModel,
     /// The previous step's bias-corrected rotation vector, rad (for the coning term).
     previous_step_rad: Option<Vector3<f64>>,
-    /// The next magnetometer reading becomes the field reference
+    /// The field is accepted as the reference after the next magnetometer reading
     /// ([`OrientationFilter::accept_new_field`]).
     new_field_pending: bool,
 }
@@ -373,20 +373,18 @@ impl Vqf {
         }
     }
 
-    /// Takes a magnetometer reading (sensor axes, as given to `update_mag`) as the field
-    /// reference, as VQF's own acceptance of a new field does: reference strength and dip from
-    /// the reading seen in the 6D earth frame, disturbance cleared, undisturbed for long enough.
-    fn take_field_reference(&mut self, mag: Vector3<f64>) {
-        let q = self.filter.quat_6d();
-        let earth = UnitQuaternion::new_normalize(Quaternion::new(q.0, q.1, q.2, q.3)) * mag;
-        let norm = earth.norm();
-        if !(norm.is_finite() && norm > 0.0) {
-            return;
-        }
+    /// Accepts the current candidate field as the reference, as VQF's own acceptance of a new
+    /// field does once the candidate has lasted: the candidate's strength and dip (a running
+    /// mean of the latest mutually consistent readings, the current one alone after a change)
+    /// become the reference, the disturbance is cleared and counts as over.
+    fn accept_candidate_field(&mut self) {
         let min_undisturbed_s = self.params.mag_min_undisturbed_time;
         let s = self.filter.state_mut();
-        s.mag_ref_norm = norm;
-        s.mag_ref_dip = -(earth.z / norm).asin();
+        if !(s.mag_candidate_norm.is_finite() && s.mag_candidate_norm > 0.0) {
+            return;
+        }
+        s.mag_ref_norm = s.mag_candidate_norm;
+        s.mag_ref_dip = s.mag_candidate_dip;
         s.mag_dist_detected = false;
         s.mag_undisturbed_t = min_undisturbed_s;
     }
@@ -550,11 +548,10 @@ impl OrientationFilter for Vqf {
             && let Some(a) = accel
             && self.try_step(|f| f.update_acc(forward * a))
             && let Some(m) = mag
+            && self.try_step(|f| f.filter.update_mag((forward * m).into()))
+            && std::mem::take(&mut self.new_field_pending)
         {
-            if std::mem::take(&mut self.new_field_pending) {
-                self.take_field_reference(forward * m);
-            }
-            self.try_step(|f| f.filter.update_mag((forward * m).into()));
+            self.accept_candidate_field();
         }
         self.orientation()
     }

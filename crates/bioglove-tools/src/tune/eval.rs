@@ -1,5 +1,6 @@
-//! One grid point of the study: run a filter over the decoded samples of one IMU and compare its
-//! z-y-x Tait-Bryan angles with the ground truth, the way the thesis did (SPEC §3).
+//! One grid point of the study: run a filter over the decoded samples of one IMU (with the
+//! glove's other IMU alongside, as an evaluation session runs them) and compare its z-y-x
+//! Tait-Bryan angles with the ground truth, the way the thesis did (SPEC §3).
 
 use bioglove_core::euler::tait_bryan_zyx;
 use bioglove_core::fusion::{FilterConfig, ImuTracker};
@@ -48,6 +49,20 @@ pub struct Dataset {
     /// Per sample, the frames of this IMU lost just before it (the tracker's step spans them);
     /// empty: none known.
     pub lost_before: Vec<u32>,
+    /// The glove's other IMU, whose tracker runs alongside as in an evaluation session (each
+    /// tracker's magnetometer gate sees the other's latest field); `None`: this IMU alone.
+    pub peer: Option<PeerSamples>,
+}
+
+/// The other IMU's samples of a recording, and where they fall among the studied IMU's.
+#[derive(Debug, Clone, Default)]
+pub struct PeerSamples {
+    /// Its samples in arrival order.
+    pub samples: Vec<ImuSample>,
+    /// Per sample, its frames lost just before it (as [`Dataset::lost_before`]).
+    pub lost_before: Vec<u32>,
+    /// Per sample of the studied IMU, how many of these arrived before it.
+    pub before: Vec<usize>,
 }
 
 impl Dataset {
@@ -84,6 +99,7 @@ impl Dataset {
             offset_samples: Default::default(),
             profile,
             lost_before: Vec::new(),
+            peer: None,
         };
         d.set_scored((lo..hi).collect(), offset);
         Ok(d)
@@ -95,6 +111,20 @@ impl Dataset {
             return Err("samples and lost-frame counts differ in length".into());
         }
         self.lost_before = lost_before;
+        Ok(self)
+    }
+
+    /// Runs the other IMU's tracker alongside (see [`Dataset::peer`]).
+    pub fn with_peer(mut self, peer: PeerSamples) -> Result<Dataset, String> {
+        let counts_ok = peer.before.len() == self.samples.len()
+            && peer.before.windows(2).all(|w| w[0] <= w[1])
+            && peer.before.last().is_none_or(|&n| n <= peer.samples.len());
+        if !counts_ok
+            || (!peer.lost_before.is_empty() && peer.lost_before.len() != peer.samples.len())
+        {
+            return Err("the other IMU's samples and their places differ in length".into());
+        }
+        self.peer = Some(peer);
         Ok(self)
     }
 
@@ -123,16 +153,30 @@ impl Dataset {
     /// Runs `config` over the samples: the estimated roll, pitch, yaw (deg) at each sample.
     pub fn estimate(&self, config: FilterConfig) -> Vec<[f64; 3]> {
         let mut tracker = ImuTracker::new(config, self.profile);
+        let mut other = ImuTracker::new(config, self.profile);
+        let mut next_peer = 0;
         self.samples
             .iter()
             .enumerate()
             .map(|(i, s)| {
+                if let Some(peer) = &self.peer {
+                    while next_peer < peer.before[i] {
+                        if let Some(&lost) = peer.lost_before.get(next_peer)
+                            && lost > 0
+                        {
+                            other.note_lost_frames(lost);
+                        }
+                        other.push_with_peer(&peer.samples[next_peer], tracker.mag_observation());
+                        next_peer += 1;
+                    }
+                }
                 if let Some(&lost) = self.lost_before.get(i)
                     && lost > 0
                 {
                     tracker.note_lost_frames(lost);
                 }
-                let e = tait_bryan_zyx(&tracker.push(s));
+                let seen = self.peer.as_ref().and_then(|_| other.mag_observation());
+                let e = tait_bryan_zyx(&tracker.push_with_peer(s, seen));
                 [e.roll_deg, e.pitch_deg, e.yaw_deg]
             })
             .collect()
@@ -397,5 +441,57 @@ mod tests {
             )
             .is_err()
         );
+    }
+
+    #[test]
+    fn the_other_imu_runs_alongside_and_its_places_must_fit() {
+        let dataset = || {
+            Dataset::new(
+                still(50),
+                vec![[0.0; 3]; 50],
+                vec![true; 50],
+                0.0,
+                OffsetMode::None,
+                DeviceProfile::GLOVE,
+            )
+            .unwrap()
+        };
+        let peer = |before: Vec<usize>| PeerSamples {
+            samples: still(50)
+                .into_iter()
+                .map(|s| ImuSample {
+                    imu: ImuId::Arm,
+                    ..s
+                })
+                .collect(),
+            lost_before: Vec::new(),
+            before,
+        };
+        assert!(
+            dataset().with_peer(peer(vec![0; 49])).is_err(),
+            "one place short"
+        );
+        assert!(
+            dataset().with_peer(peer(vec![51; 50])).is_err(),
+            "beyond its samples"
+        );
+        let mut going_back: Vec<usize> = (0..50).collect();
+        going_back[10] = 3;
+        assert!(
+            dataset().with_peer(peer(going_back)).is_err(),
+            "not in order"
+        );
+        // Interleaved as the glove sends them: the estimate of a still, undisturbed IMU does not
+        // depend on its peer's presence.
+        let alone = dataset().estimate(FilterConfig::vqf_default());
+        let paired = dataset()
+            .with_peer(peer((0..50).collect()))
+            .unwrap()
+            .estimate(FilterConfig::vqf_default());
+        for (a, p) in alone.iter().zip(&paired) {
+            for k in 0..3 {
+                assert!((a[k] - p[k]).abs() < 1e-6, "{a:?} vs {p:?}");
+            }
+        }
     }
 }
