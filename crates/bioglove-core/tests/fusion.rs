@@ -910,6 +910,27 @@ fn tracker_gate_rejects_a_turned_field_of_unchanged_strength_and_keeps_the_headi
     assert!(tracker.mag_gate().last_rejection().is_some());
 }
 
+/// A still IMU at `base` turned back and forth about the vertical (±40°, 8 s period: the field is
+/// seen from several sides, at most 31 °/s), beside a steel table that adds `table` (mG, earth
+/// frame) to the field until `leaves_s` (going over 0.5 s): the truth at `t` and its sample.
+fn turning_beside_a_table(
+    base: &UnitQuaternion<f64>,
+    table: Vector3<f64>,
+    leaves_s: f64,
+    t: f64,
+) -> (UnitQuaternion<f64>, ImuSample) {
+    let w = std::f64::consts::TAU / 8.0;
+    let yaw_deg = 40.0 * (w * t).sin();
+    let yaw_rate_dps = 40.0 * w * (w * t).cos();
+    let truth = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_deg.to_radians()) * base;
+    let gyro = truth.inverse() * Vector3::new(0.0, 0.0, yaw_rate_dps);
+    let beside_table = ((leaves_s + 0.5 - t) / 0.5).clamp(0.0, 1.0);
+    let mag = truth.inverse() * (field_nwu() + table * beside_table);
+    let a = truth.inverse() * Vector3::z();
+    let wire = DeviceProfile::GLOVE.mag_axes.to_wire_axes(mag);
+    (truth, sample(t, a, gyro, wire))
+}
+
 #[test]
 fn tracker_does_not_keep_a_heading_from_a_start_field_the_other_imu_never_saw() {
     // Switched on beside a steel table: for its first 4 s the hand IMU reads the Earth's field
@@ -927,29 +948,17 @@ fn tracker_does_not_keep_a_heading_from_a_start_field_the_other_imu_never_saw() 
         &(field_nwu() + Vector3::new(0.0, 0.0, -150.0)),
         Some(&Vector3::z()),
     );
-    let wire = |v: Vector3<f64>| profile.mag_axes.to_wire_axes(v);
-    // Turning back and forth about the vertical (±40°, 8 s period): the field is seen from
-    // several sides, at most 31 °/s.
-    let yaw_deg = |t: f64| 40.0 * (std::f64::consts::TAU * t / 8.0).sin();
-    let yaw_rate_dps =
-        |t: f64| 40.0 * std::f64::consts::TAU / 8.0 * (std::f64::consts::TAU * t / 8.0).cos();
     for cfg in configs() {
         let mut tracker = ImuTracker::new(cfg, profile);
         let mut worst_after_60s: f64 = 0.0;
         let mut first_error = f64::NAN;
         for k in 0..=(70.0 / DT_22HZ) as usize {
-            let t = k as f64 * DT_22HZ;
-            let truth =
-                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_deg(t).to_radians()) * base;
-            let gyro = truth.inverse() * Vector3::new(0.0, 0.0, yaw_rate_dps(t));
-            let beside_table = ((4.5 - t) / 0.5).clamp(0.0, 1.0);
-            let mag = truth.inverse() * (field_nwu() + table * beside_table);
-            let a = truth.inverse() * Vector3::z();
-            let q = tracker.push_with_peer(&sample(t, a, gyro, wire(mag)), peer);
+            let (truth, s) = turning_beside_a_table(&base, table, 4.0, k as f64 * DT_22HZ);
+            let q = tracker.push_with_peer(&s, peer);
             if k == 0 {
                 first_error = angle_deg(&q, &truth);
             }
-            if t >= 60.0 {
+            if s.t_s >= 60.0 {
                 worst_after_60s = worst_after_60s.max(angle_deg(&q, &truth));
             }
         }
@@ -983,22 +992,13 @@ fn tracker_hands_a_field_both_imus_agree_on_to_vqf_at_once() {
     let base = tb(10.0, -20.0, 40.0);
     let table = Vector3::new(-300.0, 300.0, -200.0);
     let peer = MagObservation::new(&field_nwu(), Some(&Vector3::z()));
-    let wire = |v: Vector3<f64>| profile.mag_axes.to_wire_axes(v);
-    let yaw_deg = |t: f64| 40.0 * (std::f64::consts::TAU * t / 8.0).sin();
-    let yaw_rate_dps =
-        |t: f64| 40.0 * std::f64::consts::TAU / 8.0 * (std::f64::consts::TAU * t / 8.0).cos();
     let mut tracker = ImuTracker::new(FilterConfig::vqf_default(), profile);
     let mut reseeded_at = None;
     let mut worst_late: f64 = 0.0;
     for k in 0..=(60.0 / DT_22HZ) as usize {
         let t = k as f64 * DT_22HZ;
-        let truth =
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_deg(t).to_radians()) * base;
-        let gyro = truth.inverse() * Vector3::new(0.0, 0.0, yaw_rate_dps(t));
-        let beside_table = ((12.5 - t) / 0.5).clamp(0.0, 1.0);
-        let mag = truth.inverse() * (field_nwu() + table * beside_table);
-        let a = truth.inverse() * Vector3::z();
-        let q = tracker.push_with_peer(&sample(t, a, gyro, wire(mag)), peer);
+        let (truth, s) = turning_beside_a_table(&base, table, 12.0, t);
+        let q = tracker.push_with_peer(&s, peer);
         if reseeded_at.is_none() && tracker.mag_gate().reseeds() > 0 {
             reseeded_at = Some(t);
         }
