@@ -195,6 +195,67 @@ fn vertical_forearm_without_any_heading_assumes_one_then_holds_headings() {
 }
 
 #[test]
+fn a_vertical_forearms_held_heading_ignores_the_magnetometers_corrections() {
+    // Vertical from the start, no pronation. The forearm filter's heading offset (VQF's δ) then
+    // moves by 20° with no turn of the forearm (its start settling, a disturbance at the forearm
+    // leaving): the whole estimated arm turns 20° about the vertical. Its magnetometer-free
+    // estimate did not turn, so neither did the forearm: pronation stays 0. A real turn of the
+    // forearm (the magnetometer-free estimate turns too) still reads as pronation.
+    let limb = Limb::Right;
+    let at = |p: f64, heading_deg: f64| {
+        model::segments(
+            limb,
+            ArmPosture::new(heading_deg, 90.0),
+            WristAngles::new(10.0, 5.0, p),
+        )
+    };
+    let turned = |s: Segments, deg: f64| {
+        let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), deg.to_radians());
+        Segments {
+            hand: r * s.hand,
+            arm: r * s.arm,
+        }
+    };
+    let mut est = AnatomicalEstimator::new(limb);
+    let start = est.estimate_with_offset(&at(0.0, 40.0), Some(0.3)).unwrap();
+    assert_eq!(start.heading_source, HeadingSource::Assumed);
+    assert_relative_eq!(start.angles.pronation_supination_deg, 0.0, epsilon = 1e-9);
+    let corrected = turned(at(0.0, 40.0), 20.0);
+    let out = est
+        .estimate_with_offset(&corrected, Some(0.3 + 20f64.to_radians()))
+        .unwrap();
+    assert_relative_eq!(out.angles.pronation_supination_deg, 0.0, epsilon = 1e-9);
+    // The earth-frame estimator reads the correction as 20° of pronation.
+    let mut earth = AnatomicalEstimator::new(limb);
+    earth.estimate(&at(0.0, 40.0)).unwrap();
+    let apparent = earth
+        .estimate(&corrected)
+        .unwrap()
+        .angles
+        .pronation_supination_deg;
+    assert_relative_eq!(apparent.abs(), 20.0, epsilon = 1e-9);
+    // A real pronation of 30° on top, the offset unchanged.
+    let out = est
+        .estimate_with_offset(
+            &turned(at(30.0, 40.0), 20.0),
+            Some(0.3 + 20f64.to_radians()),
+        )
+        .unwrap();
+    assert_relative_eq!(out.angles.pronation_supination_deg, 30.0, epsilon = 1e-9);
+    // The filter starts afresh with another offset: the held heading keeps its earth heading.
+    est.forearm_filter_restarted(Some(-1.0));
+    let out = est
+        .estimate_with_offset(&turned(at(0.0, 40.0), 20.0), Some(-1.0))
+        .unwrap();
+    assert_relative_eq!(out.angles.pronation_supination_deg, 0.0, epsilon = 1e-9);
+    assert_relative_eq!(
+        est.held_heading_deg().unwrap(),
+        earth.held_heading_deg().unwrap() + 20.0,
+        epsilon = 1e-9
+    );
+}
+
+#[test]
 fn steep_start_with_a_tilted_forearm_imu_assumes_no_twist() {
     // Forearm raised 82° from thumb up, the forearm IMU tilted 5° on it: its long axis's heading
     // is off by up to about 5° / cos 82° (36°), which a latched axis heading would put into

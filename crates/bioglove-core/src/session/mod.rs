@@ -197,6 +197,8 @@ pub struct EvaluationSession {
     last_imu: Option<ImuId>,
     last_segments: Option<Segments>,
     last_anatomical: Option<AnatomicalOutput>,
+    /// The forearm tracker's re-initialisations seen by the anatomical estimator.
+    arm_restarts_seen: u64,
     last_thesis: Option<ThesisOutput>,
     last_t_s: Option<f64>,
     last_drop_t_s: Option<f64>,
@@ -318,6 +320,7 @@ impl EvaluationSession {
             last_imu: None,
             last_segments: None,
             last_anatomical: None,
+            arm_restarts_seen: 0,
             last_thesis: None,
             last_t_s: None,
             last_drop_t_s: None,
@@ -514,7 +517,15 @@ impl EvaluationSession {
             }
             _ => segments,
         };
-        let Ok(anatomical) = self.anatomical.estimate(&segments) else {
+        // A vertical forearm's held heading lives in its filter's magnetometer-free frame.
+        let arm_tracker = &self.trackers[ImuId::Arm.index()];
+        let arm_offset = arm_tracker.heading_offset_rad();
+        let arm_restarts = arm_tracker.reinitialisations();
+        if arm_restarts != self.arm_restarts_seen {
+            self.arm_restarts_seen = arm_restarts;
+            self.anatomical.forearm_filter_restarted(arm_offset);
+        }
+        let Ok(anatomical) = self.anatomical.estimate_with_offset(&segments, arm_offset) else {
             // A non-finite orientation cannot come out of the filters; skip the pair if it does.
             return;
         };

@@ -22,7 +22,14 @@
 //!   pose reads 0° and later pronation is measured from it). The axis's own heading is not
 //!   latched there even when it is defined: an IMU tilted on the forearm by ε moves it by up to
 //!   about ε / cos e (27° for 5° at 80° of elevation, 90° at 85°), whereas assuming no twist is
-//!   off by the pronation of that first pose only (none from the neutral start).
+//!   off by the pronation of that first pose only (none from the neutral start). Near vertical
+//!   the forearm's heading *is* its pronation, so a held heading is kept in the forearm filter's
+//!   magnetometer-free frame where the filter has one ([`AnatomicalEstimator::estimate_with_offset`]):
+//!   what the magnetometer corrects while the forearm is vertical (the filter's first heading,
+//!   one reading's; a disturbance at the forearm leaving) turns the estimated forearm without a
+//!   turn of the forearm, and does not read as pronation; the gyroscope's residual bias about the
+//!   vertical does. `bench sim --seeds 6`, rows over the targets: ideal 309 → 295,
+//!   `disturbance_at_start` 241 → 227, `inhomogeneous_field` 231 → 217, the others 4 to 14 fewer.
 //! - [`AnatomicalEstimator::capture_neutral`] is a one-pose sensor-to-segment calibration: taken
 //!   with the forearm thumb-up and the wrist straight, it zeroes the forearm's twist (removing a
 //!   band turned on the forearm) and makes the current hand-in-forearm rotation the zero of
@@ -106,8 +113,12 @@ pub struct AnatomicalEstimator {
     limb: Limb,
     config: AnatomicalConfig,
     neutral: Option<NeutralReference>,
+    /// The held heading, in the forearm filter's magnetometer-free frame: the earth heading less
+    /// the filter's heading offset when it was taken (see [`AnatomicalEstimator::estimate_with_offset`]).
     held_heading_rad: Option<f64>,
     held_is_assumed: bool,
+    /// The forearm filter's heading offset of the latest pair, radians (0 when none is given).
+    arm_heading_offset_rad: f64,
 }
 
 /// Below this horizontal length of the unit forearm axis, its heading is not computed at all.
@@ -122,6 +133,7 @@ impl AnatomicalEstimator {
             neutral: None,
             held_heading_rad: None,
             held_is_assumed: false,
+            arm_heading_offset_rad: 0.0,
         }
     }
 
@@ -154,7 +166,8 @@ impl AnatomicalEstimator {
 
     /// Restores a neutral captured earlier (for example after a reconnect).
     pub fn set_neutral_reference(&mut self, neutral: NeutralReference) {
-        self.held_heading_rad = Some(neutral.heading_deg.to_radians());
+        self.held_heading_rad =
+            Some(neutral.heading_deg.to_radians() - self.arm_heading_offset_rad);
         self.held_is_assumed = false;
         self.neutral = Some(neutral);
     }
@@ -164,9 +177,22 @@ impl AnatomicalEstimator {
         self.neutral = None;
     }
 
-    /// The heading currently held for a near-vertical forearm, degrees, if any.
+    /// Says that the forearm's filter started afresh (after a dropout), so its heading offset
+    /// and magnetometer-free frame are new ones, `new_offset_rad` the new offset: the held
+    /// heading keeps its earth heading, taken with the old offset.
+    pub fn forearm_filter_restarted(&mut self, new_offset_rad: Option<f64>) {
+        let new = new_offset_rad.filter(|d| d.is_finite()).unwrap_or(0.0);
+        if let Some(h) = &mut self.held_heading_rad {
+            *h += self.arm_heading_offset_rad - new;
+        }
+        self.arm_heading_offset_rad = new;
+    }
+
+    /// The heading currently held for a near-vertical forearm (earth frame, as of the latest
+    /// pair), degrees, if any.
     pub fn held_heading_deg(&self) -> Option<f64> {
-        self.held_heading_rad.map(f64::to_degrees)
+        self.held_heading_rad
+            .map(|h| wrap_deg((h + self.arm_heading_offset_rad).to_degrees()))
     }
 
     /// Takes the current pose as neutral: forearm thumb-up (at any elevation), wrist straight.
@@ -202,7 +228,25 @@ impl AnatomicalEstimator {
     /// The wrist angles for one pair of segment orientations. Updates the held heading when the
     /// forearm is away from vertical.
     pub fn estimate(&mut self, segments: &Segments) -> Result<AnatomicalOutput, WristError> {
+        self.estimate_with_offset(segments, None)
+    }
+
+    /// [`AnatomicalEstimator::estimate`] knowing the forearm filter's heading offset (VQF's δ:
+    /// its estimate is a magnetometer-free one turned about the vertical by it). The heading held
+    /// for a near-vertical forearm is then kept in the magnetometer-free frame: a vertical
+    /// forearm's heading is its pronation, and what the magnetometer corrects meanwhile (the
+    /// filter's start, a disturbance at the forearm leaving) is not a turn of the forearm.
+    /// `None`: the segments' earth frame, as [`AnatomicalEstimator::estimate`].
+    pub fn estimate_with_offset(
+        &mut self,
+        segments: &Segments,
+        arm_heading_offset_rad: Option<f64>,
+    ) -> Result<AnatomicalOutput, WristError> {
         check_finite(segments)?;
+        let offset = arm_heading_offset_rad
+            .filter(|d| d.is_finite())
+            .unwrap_or(0.0);
+        self.arm_heading_offset_rad = offset;
         let s = limb_sign(self.limb);
         let (arm, hand) = match &self.neutral {
             Some(n) => (
@@ -223,12 +267,12 @@ impl AnatomicalEstimator {
         let near_vertical = self.is_near_vertical(&y);
         let (heading, source) = if !near_vertical && horizontal > MIN_HORIZONTAL {
             let h = y.y.atan2(y.x);
-            self.held_heading_rad = Some(h);
+            self.held_heading_rad = Some(h - offset);
             self.held_is_assumed = false;
             (h, HeadingSource::ForearmAxis)
         } else if let Some(h) = self.held_heading_rad {
             (
-                h,
+                h + offset,
                 if self.held_is_assumed {
                     HeadingSource::Assumed
                 } else {
@@ -238,7 +282,7 @@ impl AnatomicalEstimator {
         } else {
             // Near vertical with no heading known: assume no twist now and hold that heading.
             let h = heading_of_untwisted(s, &arm);
-            self.held_heading_rad = Some(h);
+            self.held_heading_rad = Some(h - offset);
             self.held_is_assumed = true;
             (h, HeadingSource::Assumed)
         };
