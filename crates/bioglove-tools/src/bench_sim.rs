@@ -59,7 +59,8 @@ pub enum Condition {
     Ideal,
     /// Each IMU turned on its segment by `--misalignment-deg` about a random axis.
     Misaligned,
-    /// A ferromagnetic object near the hand IMU for most of the movement.
+    /// A ferromagnetic object near the hand IMU (or the one `--disturbed-imu` names; so for the
+    /// `disturbance_*` conditions) for most of the movement.
     MagneticDisturbance,
     /// Misaligned as above, then the neutral pose captured at the end of the still lead-in (the
     /// session's "set neutral", a one-pose sensor-to-segment calibration used by the default
@@ -268,6 +269,27 @@ pub struct BenchSimArgs {
     /// poses), for comparison.
     #[arg(long)]
     pub no_accel_offset: bool,
+    /// The IMU the `magnetic_disturbance` and `disturbance_*` conditions disturb.
+    #[arg(long, value_enum, default_value = "hand")]
+    pub disturbed_imu: ImuArg,
+}
+
+/// An IMU of the glove (`--disturbed-imu`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ImuArg {
+    /// The hand's.
+    Hand,
+    /// The forearm's.
+    Arm,
+}
+
+impl From<ImuArg> for ImuId {
+    fn from(imu: ImuArg) -> ImuId {
+        match imu {
+            ImuArg::Hand => ImuId::Hand,
+            ImuArg::Arm => ImuId::Arm,
+        }
+    }
 }
 
 /// The simulated loop and link (`--timing`).
@@ -356,6 +378,75 @@ fn angles_array(a: &WristAngles) -> [f64; 3] {
     ]
 }
 
+/// Sets up `config` for `condition`: the mounts, or the disturbance (at the IMU of
+/// `--disturbed-imu`), or the magnetised object.
+fn apply_condition(
+    config: &mut SimConfig,
+    condition: Condition,
+    scenario: &Scenario,
+    seed: u64,
+    args: &BenchSimArgs,
+) {
+    let disturbed = ImuId::from(args.disturbed_imu);
+    match condition {
+        Condition::Ideal => {}
+        Condition::Misaligned | Condition::MisalignedNeutral => {
+            config.misalignment_deg = random_misalignment(seed, args.misalignment_deg)
+        }
+        Condition::MisalignedCalibrated => {
+            config.misalignment_deg = random_misalignment(seed, args.calibration_misalignment_deg)
+        }
+        Condition::MagneticDisturbance => {
+            // Approaches after the lead-in, stays for most of the movement, leaves before the end.
+            let start_s = LEAD_IN_S + 1.0;
+            let ramp_s = 2.0;
+            let hold_s = (scenario.duration_s - start_s - 2.0 * ramp_s - 2.0).max(1.0);
+            config.disturbances.push(MagneticDisturbance {
+                imu: disturbed,
+                start_s,
+                ramp_s,
+                hold_s,
+                peak_mg: args.disturbance_mg,
+                direction_earth: [0.3, 1.0, 0.2],
+            });
+        }
+        Condition::DisturbanceSudden | Condition::DisturbanceSlow => {
+            let ramp_s = if condition == Condition::DisturbanceSudden {
+                0.1
+            } else {
+                10.0
+            };
+            config.disturbances.push(MagneticDisturbance {
+                imu: disturbed,
+                start_s: LEAD_IN_S,
+                ramp_s,
+                // Past the end: it never leaves.
+                hold_s: scenario.duration_s,
+                peak_mg: HALF_FIELD_MG,
+                direction_earth: disturbance_direction(&scenario.name),
+            });
+        }
+        Condition::DisturbanceAtStart => {
+            // Full strength from before the first frame; leaves over 10 s from the middle.
+            let ramp_s = 10.0;
+            let leave_s = 0.5 * scenario.duration_s;
+            config.disturbances.push(MagneticDisturbance {
+                imu: disturbed,
+                start_s: -ramp_s,
+                ramp_s,
+                hold_s: leave_s,
+                peak_mg: HALF_FIELD_MG,
+                direction_earth: disturbance_direction(&scenario.name),
+            });
+        }
+        Condition::InhomogeneousField => {
+            config
+                .dipoles
+                .push(dipole_beside_the_hand(config, scenario, seed));
+        }
+    }
+}
+
 /// Simulates one scenario in one condition and scores both methods.
 pub fn run_one(
     scenario: &Scenario,
@@ -380,63 +471,7 @@ pub fn run_one(
         },
         ..SimConfig::default()
     };
-    match condition {
-        Condition::Ideal => {}
-        Condition::Misaligned | Condition::MisalignedNeutral => {
-            config.misalignment_deg = random_misalignment(seed, args.misalignment_deg)
-        }
-        Condition::MisalignedCalibrated => {
-            config.misalignment_deg = random_misalignment(seed, args.calibration_misalignment_deg)
-        }
-        Condition::MagneticDisturbance => {
-            // Approaches after the lead-in, stays for most of the movement, leaves before the end.
-            let start_s = LEAD_IN_S + 1.0;
-            let ramp_s = 2.0;
-            let hold_s = (scenario.duration_s - start_s - 2.0 * ramp_s - 2.0).max(1.0);
-            config.disturbances.push(MagneticDisturbance {
-                imu: ImuId::Hand,
-                start_s,
-                ramp_s,
-                hold_s,
-                peak_mg: args.disturbance_mg,
-                direction_earth: [0.3, 1.0, 0.2],
-            });
-        }
-        Condition::DisturbanceSudden | Condition::DisturbanceSlow => {
-            let ramp_s = if condition == Condition::DisturbanceSudden {
-                0.1
-            } else {
-                10.0
-            };
-            config.disturbances.push(MagneticDisturbance {
-                imu: ImuId::Hand,
-                start_s: LEAD_IN_S,
-                ramp_s,
-                // Past the end: it never leaves.
-                hold_s: scenario.duration_s,
-                peak_mg: HALF_FIELD_MG,
-                direction_earth: disturbance_direction(&scenario.name),
-            });
-        }
-        Condition::DisturbanceAtStart => {
-            // Full strength from before the first frame; leaves over 10 s from the middle.
-            let ramp_s = 10.0;
-            let leave_s = 0.5 * scenario.duration_s;
-            config.disturbances.push(MagneticDisturbance {
-                imu: ImuId::Hand,
-                start_s: -ramp_s,
-                ramp_s,
-                hold_s: leave_s,
-                peak_mg: HALF_FIELD_MG,
-                direction_earth: disturbance_direction(&scenario.name),
-            });
-        }
-        Condition::InhomogeneousField => {
-            config
-                .dipoles
-                .push(dipole_beside_the_hand(&config, scenario, seed));
-        }
-    }
+    apply_condition(&mut config, condition, scenario, seed, args);
     // The calibrated condition records the procedure first, in the same session, as a
     // clinician does: what the trackers learn during it (offsets, field) carries over.
     let (recorded, scored_from_s) = if condition == Condition::MisalignedCalibrated {
@@ -804,6 +839,7 @@ mod tests {
             timing: TimingArg::Glove,
             rate_hz: Timing::GLOVE.rate_hz,
             no_accel_offset: false,
+            disturbed_imu: ImuArg::Hand,
         }
     }
 
@@ -934,6 +970,30 @@ mod tests {
             .zip(calibration.deviation_from_nominal_deg(Placement::Top))
         {
             assert!((deg - 15.0).abs() < 5.0, "{imu:?}: {deg}°");
+        }
+    }
+
+    #[test]
+    fn the_disturbance_conditions_disturb_the_imu_asked_for() {
+        let scenario = Scenario::by_name("rest").unwrap();
+        for imu in [ImuArg::Hand, ImuArg::Arm] {
+            let a = BenchSimArgs {
+                disturbed_imu: imu,
+                ..args(FilterConfig::default())
+            };
+            for condition in [
+                Condition::MagneticDisturbance,
+                Condition::DisturbanceSudden,
+                Condition::DisturbanceSlow,
+                Condition::DisturbanceAtStart,
+            ] {
+                let mut config = SimConfig::default();
+                apply_condition(&mut config, condition, &scenario, 1, &a);
+                let [d] = &config.disturbances[..] else {
+                    panic!("{condition:?}: {:?}", config.disturbances);
+                };
+                assert_eq!(d.imu, ImuId::from(imu), "{condition:?}");
+            }
         }
     }
 
