@@ -541,6 +541,16 @@ pub fn evaluate(args: &BenchBroadArgs) -> anyhow::Result<BenchResult> {
             );
         }
         rate_hz.get_or_insert(this_rate);
+        if let Some(p) = &peer
+            && ((1.0 / p.ts_s - this_rate) / this_rate).abs() > 1e-3
+        {
+            bail!(
+                "--peer {}: runs at {:.3} Hz, {} at {this_rate:.3} Hz",
+                p.name,
+                1.0 / p.ts_s,
+                trial.name
+            );
+        }
         let mut result = TrialResult {
             rows: trial.len(),
             scored: 0,

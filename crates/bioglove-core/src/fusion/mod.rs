@@ -139,10 +139,10 @@ pub trait OrientationFilter: Send {
         None
     }
 
-    /// Says that the field has changed for good (the tracker's gate has re-seeded its reference
-    /// to the current field): a filter that keeps its own field reference and refuses readings
-    /// far from it takes the next reading as the new reference instead of refusing it again.
-    /// Filters without such a reference ignore it.
+    /// Says that the current field is the room's (the tracker's gate has seen the other IMU find
+    /// the same strength and dip): a filter that keeps its own field reference and refuses
+    /// readings far from it takes this field as its reference from the next reading on, instead
+    /// of refusing it until its own tests accept it. Filters without such a reference ignore it.
     fn accept_new_field(&mut self) {}
 }
 
