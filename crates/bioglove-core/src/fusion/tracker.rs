@@ -487,11 +487,11 @@ impl MagGate {
 ///   to re-seed the gate. When the gate's reference becomes confirmed (the other IMU sees the same
 ///   field), the filter is told ([`OrientationFilter::accept_new_field`]): VQF, which keeps a
 ///   field reference of its own, would otherwise refuse the room's field for up to a minute more
-///   after a disturbed start.
-///   `bench startup --cases 200 --score sensors`, cases whose disturbance leaves: settled by the
-///   end 86 % → 99 %, error after 30 s 18.3° → 13.2°; BROAD through the tracker unchanged with
-///   no peer, and with an undisturbed trial as the peer (`bench broad --tracker --peer
-///   02_undisturbed`) 3.03° → 2.76° at 22 Hz, 2.24° → 2.07° native; `bench sim --seeds 6`, rows over the targets: disturbed at start-up 245 → 241,
+///   after a disturbed start. `bench startup --cases 200 --score sensors`, cases whose
+///   disturbance leaves: settled by the end 86 % → 99 %, error after 30 s 18.3° → 13.2°; BROAD
+///   through the tracker unchanged with no peer, and with an undisturbed trial as the peer
+///   (`bench broad --tracker --peer 02_undisturbed`) 3.03° → 2.76° at 22 Hz, 2.24° → 2.07°
+///   native; `bench sim --seeds 6`, rows over the targets: disturbed at start-up 245 → 241,
 ///   after the mounting calibration 252 → 256, others within a row.
 /// - dt is the loop period measured from the receive times ([`SampleClock`]): notifications
 ///   that arrive in bursts do not make the steps uneven. After frames of this IMU were lost

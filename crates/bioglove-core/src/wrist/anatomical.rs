@@ -24,8 +24,8 @@
 //!   about ε / cos e (27° for 5° at 80° of elevation, 90° at 85°), whereas assuming no twist is
 //!   off by the pronation of that first pose only (none from the neutral start). Near vertical
 //!   the forearm's heading *is* its pronation, so a held heading is kept in the forearm filter's
-//!   magnetometer-free frame where the filter has one ([`AnatomicalEstimator::estimate_with_offset`]):
-//!   what the magnetometer corrects while the forearm is vertical (the filter's first heading,
+//!   magnetometer-free frame where the filter has one
+//!   ([`AnatomicalEstimator::estimate_with_offset`]): what the magnetometer corrects while the forearm is vertical (the filter's first heading,
 //!   one reading's; a disturbance at the forearm leaving) turns the estimated forearm without a
 //!   turn of the forearm, and does not read as pronation; the gyroscope's residual bias about the
 //!   vertical does. `bench sim --seeds 6`, rows over the targets: ideal 309 → 295,
@@ -114,7 +114,8 @@ pub struct AnatomicalEstimator {
     config: AnatomicalConfig,
     neutral: Option<NeutralReference>,
     /// The held heading, in the forearm filter's magnetometer-free frame: the earth heading less
-    /// the filter's heading offset when it was taken (see [`AnatomicalEstimator::estimate_with_offset`]).
+    /// the filter's heading offset when it was taken
+    /// (see [`AnatomicalEstimator::estimate_with_offset`]).
     held_heading_rad: Option<f64>,
     held_is_assumed: bool,
     /// The forearm filter's heading offset of the latest pair, radians (0 when none is given).
