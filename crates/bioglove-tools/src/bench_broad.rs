@@ -677,38 +677,27 @@ mod tests {
             json: true,
         };
         let result = evaluate(&args).unwrap();
-        // Through the product's tracker the still trial reads as still too.
-        let tracked = evaluate(&BenchBroadArgs {
-            tracker: true,
-            ..args.clone()
-        })
-        .unwrap()
-        .to_json();
-        // With a second tracker on a trial of the folder (here the same one) beside it.
-        let paired = evaluate(&BenchBroadArgs {
-            tracker: true,
-            peer: Some("test_trial".into()),
-            ..args.clone()
-        })
-        .unwrap()
-        .to_json();
-        let no_peer = evaluate(&BenchBroadArgs {
-            tracker: true,
-            peer: Some("no such trial".into()),
-            ..args.clone()
-        });
+        let through_tracker = |peer: Option<&str>| {
+            evaluate(&BenchBroadArgs {
+                tracker: true,
+                peer: peer.map(String::from),
+                ..args.clone()
+            })
+        };
+        // Through the product's tracker the still trial reads as still too, alone and with a
+        // second tracker on a trial of the folder (here the same one) beside it.
+        let tracked = [None, Some("test_trial")].map(|p| through_tracker(p).unwrap().to_json());
+        let no_peer = through_tracker(Some("no such trial"));
         std::fs::remove_dir_all(&dir).unwrap();
         assert!(
             no_peer.is_err_and(|e| e.to_string().contains("0 trials match")),
             "a peer that names no trial"
         );
-        for f in ["madgwick", "mahony", "default"] {
-            let cell = &paired["trials"]["01_test_trial"][f];
-            assert!(cell["total"].as_f64().unwrap() < 0.5, "{f}: {cell}");
-        }
-        for f in ["madgwick", "mahony", "default"] {
-            let cell = &tracked["trials"]["01_test_trial"][f];
-            assert!(cell["total"].as_f64().unwrap() < 0.5, "{f}: {cell}");
+        for json in &tracked {
+            for f in ["madgwick", "mahony", "default"] {
+                let cell = &json["trials"]["01_test_trial"][f];
+                assert!(cell["total"].as_f64().unwrap() < 0.5, "{f}: {cell}");
+            }
         }
         assert_eq!(result.filters, ["madgwick", "mahony", "default"]);
         assert_eq!(result.trials["01_test_trial"].rows, 3);

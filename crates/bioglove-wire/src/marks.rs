@@ -50,6 +50,14 @@ pub fn percent(share: f64) -> String {
     }
 }
 
+/// A share of the poses, or that an older client did not record it.
+fn share_of_poses(share: Option<f64>) -> String {
+    match share {
+        Some(v) => format!("{} of the poses", percent(v)),
+        None => "not recorded (older client)".into(),
+    }
+}
+
 /// The lines of `q`, the overall uncertainty first.
 pub fn lines(q: &Quality) -> Vec<MarkLine> {
     let doubt = |bad: bool, why: &'static str| bad.then_some(why);
@@ -81,7 +89,7 @@ pub fn lines(q: &Quality) -> Vec<MarkLine> {
         },
         MarkLine {
             label: "Hand–forearm heading from the wrist model",
-            value: format!("{} of the poses", percent(q.relative_heading_held_share)),
+            value: share_of_poses(Some(q.relative_heading_held_share)),
             doubt: doubt(
                 q.relative_heading_held_share > RELATIVE_HEADING_HELD_DOUBT,
                 "deviation and flexion had no magnetic check",
@@ -89,10 +97,7 @@ pub fn lines(q: &Quality) -> Vec<MarkLine> {
         },
         MarkLine {
             label: "Hand–forearm heading unconfirmed",
-            value: match q.relative_heading_unconfirmed_share {
-                Some(v) => format!("{} of the poses", percent(v)),
-                None => "not recorded (older client)".into(),
-            },
+            value: share_of_poses(q.relative_heading_unconfirmed_share),
             doubt: doubt(
                 q.relative_heading_unconfirmed_share
                     .is_some_and(|v| v > RELATIVE_HEADING_UNCONFIRMED_DOUBT),
@@ -101,7 +106,7 @@ pub fn lines(q: &Quality) -> Vec<MarkLine> {
         },
         MarkLine {
             label: "Pronation reference held (vertical forearm)",
-            value: format!("{} of the poses", percent(q.heading_held_share)),
+            value: share_of_poses(Some(q.heading_held_share)),
             doubt: doubt(
                 q.heading_held_share > HEADING_HELD_DOUBT,
                 "pronation and supination may be off",
@@ -109,10 +114,7 @@ pub fn lines(q: &Quality) -> Vec<MarkLine> {
         },
         MarkLine {
             label: "Accelerometer offset (glove switched on tilted)",
-            value: match q.accelerometer_offset_share {
-                Some(v) => format!("{} of the poses", percent(v)),
-                None => "not recorded (older client)".into(),
-            },
+            value: share_of_poses(q.accelerometer_offset_share),
             doubt: doubt(
                 q.accelerometer_offset_share
                     .is_some_and(|v| v > ACCELEROMETER_OFFSET_DOUBT),

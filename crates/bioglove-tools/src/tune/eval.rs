@@ -153,29 +153,32 @@ impl Dataset {
     /// Runs `config` over the samples: the estimated roll, pitch, yaw (deg) at each sample.
     pub fn estimate(&self, config: FilterConfig) -> Vec<[f64; 3]> {
         let mut tracker = ImuTracker::new(config, self.profile);
-        let mut other = ImuTracker::new(config, self.profile);
-        let mut next_peer = 0;
+        // The other IMU's samples, its tracker, and how many of them it has been given.
+        let mut other = self
+            .peer
+            .as_ref()
+            .map(|p| (p, ImuTracker::new(config, self.profile), 0));
         self.samples
             .iter()
             .enumerate()
             .map(|(i, s)| {
-                if let Some(peer) = &self.peer {
-                    while next_peer < peer.before[i] {
-                        if let Some(&lost) = peer.lost_before.get(next_peer)
+                let seen = other.as_mut().and_then(|(peer, other, next)| {
+                    while *next < peer.before[i] {
+                        if let Some(&lost) = peer.lost_before.get(*next)
                             && lost > 0
                         {
                             other.note_lost_frames(lost);
                         }
-                        other.push_with_peer(&peer.samples[next_peer], tracker.mag_observation());
-                        next_peer += 1;
+                        other.push_with_peer(&peer.samples[*next], tracker.mag_observation());
+                        *next += 1;
                     }
-                }
+                    other.mag_observation()
+                });
                 if let Some(&lost) = self.lost_before.get(i)
                     && lost > 0
                 {
                     tracker.note_lost_frames(lost);
                 }
-                let seen = self.peer.as_ref().and_then(|_| other.mag_observation());
                 let e = tait_bryan_zyx(&tracker.push_with_peer(s, seen));
                 [e.roll_deg, e.pitch_deg, e.yaw_deg]
             })
