@@ -51,10 +51,10 @@
 //! - the hold ends when the field comes back to the held value, or when it has been consistent
 //!   for [`FIELD_CONSISTENT_S`] and the constraint does not contradict it; the value then jumps to
 //!   the field's, even if the field was never seen undisturbed before. Once the two IMUs have been
-//!   seen in different fields, that stretch must also include [`CONSISTENT_MOTION_DEG`] of wrist
-//!   motion (a field that varies from place to place can look alike at both IMUs in one pose),
-//!   and its value must not be one shown wrong in the last [`REFUTED_MEMORY_S`] (out of the
-//!   wrist's range or contradicted by the constraint: x is one constant for every pose);
+//!   seen in fields not closely alike, that stretch must also include [`CONSISTENT_MOTION_DEG`]
+//!   of wrist motion (a field that varies from place to place can look alike at both IMUs in one
+//!   pose), and its value must not be one shown wrong in the last [`REFUTED_MEMORY_S`] (out of
+//!   the wrist's range or contradicted by the constraint: x is one constant for every pose);
 //! - the value is *confirmed* once a consistent field or a confident fit has agreed with it.
 //!   Until then (a start-up in a disturbed field, before informative motion) it is a guess, and
 //!   the session says so.
@@ -83,11 +83,17 @@ pub const FIELD_TAU_S: f64 = 2.0;
 /// [`CONSISTENT_FRACTION`] of the tolerances), with the field's relative heading staying within
 /// [`INNOVATION_TOLERANCE_DEG`], for the field to count as consistent, seconds.
 pub const FIELD_CONSISTENT_S: f64 = 3.0;
-/// Once the two IMUs have been seen in different fields, how far the wrist must turn (the
-/// relative orientation of the segments, from where the stretch began) during a consistent
-/// stretch for it to count, degrees. A field that varies from place to place (a steel object
-/// beside the hand) can look alike at both IMUs in one pose by chance; 30° moves the hand IMU by
-/// a few centimetres, which such a field rarely survives unchanged, while a uniform one does.
+/// Once the two IMUs have been seen in fields that were not closely alike (beyond
+/// [`CONSISTENT_FRACTION`] of the tolerances, though perhaps within them), how far the wrist must
+/// turn (the relative orientation of the segments, from where the stretch began) during a
+/// consistent stretch for it to count, degrees. A field that varies from place to place (a steel
+/// object beside the hand) can look alike at both IMUs in one pose by chance; 30° moves the hand
+/// IMU by a few centimetres, which such a field rarely survives unchanged, while a uniform one
+/// does. Fields only roughly alike count as different here: a magnet beside the hand turned its
+/// field by 58° while changing its strength by 5 % and its dip by 3–7° as the hand moved, and was
+/// taken after one still stretch of close agreement when only fields beyond the tolerances counted
+/// (`bench sim --seeds 6 --condition inhomogeneous_field`: radial_palm_down seed 3, deviation
+/// RMSE 46.4° → 0.2°; rows over the targets 217 → 216, ideal 295 → 293, others within a row).
 pub const CONSISTENT_MOTION_DEG: f64 = 30.0;
 /// How long a field value shown wrong (out of the wrist's range, or contradicted by the
 /// constraint) stays refuted, seconds: the relative heading is one constant for all poses, so
@@ -515,9 +521,9 @@ pub struct RelativeHeadingGuard {
     /// from it since, radians.
     stretch_pose: Option<UnitQuaternion<f64>>,
     stretch_motion_rad: f64,
-    /// Whether the two IMUs have been seen in different fields ([`MagObservation::agrees_with`])
-    /// since the value was last confirmed: a consistent stretch must then include motion
-    /// ([`CONSISTENT_MOTION_DEG`]).
+    /// Whether the two IMUs have been seen in fields that were not closely alike (within
+    /// [`CONSISTENT_FRACTION`] of the tolerances) since the value was last confirmed: a consistent
+    /// stretch must then include motion ([`CONSISTENT_MOTION_DEG`]).
     fields_differed: bool,
     /// The latest field value shown wrong, and how long ago, seconds.
     refuted: Option<(f64, f64)>,
@@ -641,7 +647,7 @@ impl RelativeHeadingGuard {
             Some(r) if wrap_rad(magnetic - r).abs() > tolerance => r,
             _ => magnetic,
         };
-        if field.is_some() && !agree {
+        if field.is_some() && !close {
             self.fields_differed = true;
         }
         // A consistent stretch: the fields agree closely and the value stays within the
@@ -1088,6 +1094,29 @@ mod tests {
         let out = last.unwrap();
         assert!(!out.held && out.confirmed);
         assert!(flexion_error_deg(&out, &truth_at(40.0)) < 0.5);
+    }
+
+    #[test]
+    fn fields_that_were_only_roughly_alike_must_agree_over_motion_before_they_are_taken() {
+        // Palm down and still (the constraint sees nothing). A magnet beside the hand turns its
+        // field by 50° and, as the field there varies from place to place, its dip too: 7° off
+        // the forearm's for 10 s (within the gate's tolerance, beyond the close agreement), 3°
+        // after that. Alike in one still pose proves nothing: the hold must stay.
+        let truth = model::segments(
+            Limb::Right,
+            ArmPosture::new(30.0, 0.0),
+            WristAngles::new(0.0, 0.0, 90.0),
+        );
+        let wrong = 50f64.to_radians();
+        let mut guard = RelativeHeadingGuard::new();
+        let dt = 0.045;
+        for k in 0..(40.0 / dt) as usize {
+            let t = k as f64 * dt;
+            let dip = if t < 10.0 { 7.0 } else { 3.0 };
+            let out = guard.update(&turned(&truth, wrong), (wrong, 0.0), fields(wrong, dip), dt);
+            assert!(out.held && !out.confirmed, "t = {t}: {out:?}");
+            assert!(flexion_error_deg(&out, &truth) < 1.0, "t = {t}");
+        }
     }
 
     #[test]
