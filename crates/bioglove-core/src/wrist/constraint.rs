@@ -51,10 +51,12 @@
 //! - the hold ends when the field comes back to the held value, or when it has been consistent
 //!   for [`FIELD_CONSISTENT_S`] and the constraint does not contradict it; the value then jumps to
 //!   the field's, even if the field was never seen undisturbed before. Once the two IMUs have been
-//!   seen in fields not closely alike, that stretch must also include [`CONSISTENT_MOTION_DEG`]
-//!   of wrist motion (a field that varies from place to place can look alike at both IMUs in one
-//!   pose), and its value must not be one shown wrong in the last [`REFUTED_MEMORY_S`] (out of
-//!   the wrist's range or contradicted by the constraint: x is one constant for every pose);
+//!   seen in different fields, that stretch must also include [`CONSISTENT_MOTION_DEG`] of wrist
+//!   motion (a field that varies from place to place can look alike at both IMUs in one pose),
+//!   and so must one after fields only roughly alike unless it moves the value by at most
+//!   [`STILL_STEP_DEG`]; its value must not be one shown wrong in the last [`REFUTED_MEMORY_S`]
+//!   (out of the wrist's range or contradicted by the constraint: x is one constant for every
+//!   pose);
 //! - the value is *confirmed* once a consistent field or a confident fit has agreed with it.
 //!   Until then (a start-up in a disturbed field, before informative motion) it is a guess, and
 //!   the session says so.
@@ -83,18 +85,25 @@ pub const FIELD_TAU_S: f64 = 2.0;
 /// [`CONSISTENT_FRACTION`] of the tolerances), with the field's relative heading staying within
 /// [`INNOVATION_TOLERANCE_DEG`], for the field to count as consistent, seconds.
 pub const FIELD_CONSISTENT_S: f64 = 3.0;
-/// Once the two IMUs have been seen in fields that were not closely alike (beyond
-/// [`CONSISTENT_FRACTION`] of the tolerances, though perhaps within them), how far the wrist must
-/// turn (the relative orientation of the segments, from where the stretch began) during a
-/// consistent stretch for it to count, degrees. A field that varies from place to place (a steel
-/// object beside the hand) can look alike at both IMUs in one pose by chance; 30° moves the hand
-/// IMU by a few centimetres, which such a field rarely survives unchanged, while a uniform one
-/// does. Fields only roughly alike count as different here: a magnet beside the hand turned its
-/// field by 58° while changing its strength by 5 % and its dip by 3–7° as the hand moved, and was
-/// taken after one still stretch of close agreement when only fields beyond the tolerances counted
-/// (`bench sim --seeds 6 --condition inhomogeneous_field`: radial_palm_down seed 3, deviation
-/// RMSE 46.4° → 0.2°; rows over the targets 217 → 216, ideal 295 → 293, others within a row).
+/// Once the two IMUs have been seen in different fields, how far the wrist must turn (the
+/// relative orientation of the segments, from where the stretch began) during a consistent
+/// stretch for it to count, degrees. A field that varies from place to place (a steel object
+/// beside the hand) can look alike at both IMUs in one pose by chance; 30° moves the hand IMU by
+/// a few centimetres, which such a field rarely survives unchanged, while a uniform one does.
+/// Fields seen only roughly alike (within the tolerances, beyond [`CONSISTENT_FRACTION`] of them)
+/// need the motion too where the stretch would move the kept value by more than
+/// [`STILL_STEP_DEG`]: a magnet beside the hand turned its field by 58° while changing its
+/// strength by 5 % and its dip by 3–7° as the hand moved, and was taken after one still stretch
+/// of close agreement (`bench sim --seeds 6 --condition inhomogeneous_field`: radial_palm_down
+/// seed 3, deviation RMSE 46.4° → 0.2°).
 pub const CONSISTENT_MOTION_DEG: f64 = 30.0;
+/// The largest step a still consistent stretch may make to the kept value after fields seen only
+/// roughly alike, degrees (twice [`INNOVATION_TOLERANCE_DEG`]). Two IMUs in a clean room can
+/// differ in dip by 6° before the accelerometer offsets are estimated; their field then corrects
+/// the start's guess by a few degrees, which a palm-down deviation never turns the wrist far
+/// enough to allow otherwise (`bench sim --seed 5 --scenario radial_palm_down --condition
+/// misaligned_calibrated`: deviation RMSE 3.1° with the motion required, 1.5° with this step).
+pub const STILL_STEP_DEG: f64 = 8.0;
 /// How long a field value shown wrong (out of the wrist's range, or contradicted by the
 /// constraint) stays refuted, seconds: the relative heading is one constant for all poses, so
 /// the same value seen again in a pose that cannot refute it is still wrong.
@@ -521,10 +530,14 @@ pub struct RelativeHeadingGuard {
     /// from it since, radians.
     stretch_pose: Option<UnitQuaternion<f64>>,
     stretch_motion_rad: f64,
-    /// Whether the two IMUs have been seen in fields that were not closely alike (within
-    /// [`CONSISTENT_FRACTION`] of the tolerances) since the value was last confirmed: a consistent
-    /// stretch must then include motion ([`CONSISTENT_MOTION_DEG`]).
+    /// Whether the two IMUs have been seen in different fields ([`MagObservation::agrees_with`])
+    /// since the value was last confirmed: a consistent stretch must then include motion
+    /// ([`CONSISTENT_MOTION_DEG`]).
     fields_differed: bool,
+    /// Whether they have been seen in fields only roughly alike (within the tolerances, not
+    /// within [`CONSISTENT_FRACTION`] of them) since then: a consistent stretch must then include
+    /// motion unless it moves the kept value by at most [`STILL_STEP_DEG`].
+    fields_rough: bool,
     /// The latest field value shown wrong, and how long ago, seconds.
     refuted: Option<(f64, f64)>,
     /// Low-passed differences of the two fields: relative strength, dip (degrees).
@@ -647,8 +660,9 @@ impl RelativeHeadingGuard {
             Some(r) if wrap_rad(magnetic - r).abs() > tolerance => r,
             _ => magnetic,
         };
-        if field.is_some() && !close {
-            self.fields_differed = true;
+        if field.is_some() {
+            self.fields_differed |= !agree;
+            self.fields_rough |= !close;
         }
         // A consistent stretch: the fields agree closely and the value stays within the
         // tolerance of where the stretch began (a disturbance coming in slowly keeps moving it).
@@ -665,8 +679,6 @@ impl RelativeHeadingGuard {
                 self.stretch_motion_rad = 0.0;
             }
         }
-        let moved =
-            !self.fields_differed || self.stretch_motion_rad >= CONSISTENT_MOTION_DEG.to_radians();
         let steady = self.field_lp.is_some_and(|v| v.norm() >= FIELD_STEADY);
         // The 6D frames, where the constraint fit lives.
         let hand6 = about_z(-offsets_rad.0) * segments.hand;
@@ -700,6 +712,12 @@ impl RelativeHeadingGuard {
         let refuted = self
             .refuted
             .is_some_and(|(x, _)| wrap_rad(measured - x).abs() <= 2.0 * tolerance);
+        // Fields that looked alike only roughly may be a clean room seen through the sensors'
+        // errors (a start before the accelerometer offsets are known) or a field that varies from
+        // place to place: still, their value may refine the kept one, not replace it.
+        let small_step = wrap_rad(measured - trusted).abs() <= STILL_STEP_DEG.to_radians();
+        let moved = self.stretch_motion_rad >= CONSISTENT_MOTION_DEG.to_radians()
+            || !(self.fields_differed || self.fields_rough && !small_step);
         let consistent = self.agree_s >= FIELD_CONSISTENT_S
             && moved
             && steady
@@ -730,6 +748,7 @@ impl RelativeHeadingGuard {
             if consistent {
                 self.confirmed = true;
                 self.fields_differed = false;
+                self.fields_rough = false;
             }
         }
         if let Some(c) = fit {
@@ -1117,6 +1136,34 @@ mod tests {
             assert!(out.held && !out.confirmed, "t = {t}: {out:?}");
             assert!(flexion_error_deg(&out, &truth) < 1.0, "t = {t}");
         }
+    }
+
+    #[test]
+    fn a_clean_field_seen_roughly_alike_at_first_still_corrects_the_start_by_a_few_degrees() {
+        // Palm down, still, deviated 6° (the constraint sees nothing). The room's field is
+        // clean, but the two dips differ by 7° for the first 10 s (the accelerometers' offsets
+        // not yet estimated), 3° after: the start is a guess, the hand in line, 6° off. Once the
+        // fields agree closely, their value corrects it, though the wrist never moves.
+        let truth = model::segments(
+            Limb::Right,
+            ArmPosture::new(30.0, 0.0),
+            WristAngles::new(0.0, 6.0, 90.0),
+        );
+        let mut guard = RelativeHeadingGuard::new();
+        let dt = 0.045;
+        let mut out = None;
+        for k in 0..(30.0 / dt) as usize {
+            let t = k as f64 * dt;
+            let dip = if t < 10.0 { 7.0 } else { 3.0 };
+            let o = guard.update(&truth, (0.0, 0.0), fields(0.0, dip), dt);
+            if t < 10.0 {
+                assert!(o.held && !o.confirmed, "t = {t}: {o:?}");
+            }
+            out = Some(o);
+        }
+        let out = out.unwrap();
+        assert!(!out.held && out.confirmed, "{out:?}");
+        assert!(flexion_error_deg(&out, &truth) < 0.5, "{out:?}");
     }
 
     #[test]
