@@ -716,8 +716,8 @@ impl RelativeHeadingGuard {
         // errors (a start before the accelerometer offsets are known) or a field that varies from
         // place to place: still, their value may refine the kept one, not replace it.
         let small_step = wrap_rad(measured - trusted).abs() <= STILL_STEP_DEG.to_radians();
-        let moved = self.stretch_motion_rad >= CONSISTENT_MOTION_DEG.to_radians()
-            || !(self.fields_differed || self.fields_rough && !small_step);
+        let needs_motion = self.fields_differed || (self.fields_rough && !small_step);
+        let moved = !needs_motion || self.stretch_motion_rad >= CONSISTENT_MOTION_DEG.to_radians();
         let consistent = self.agree_s >= FIELD_CONSISTENT_S
             && moved
             && steady
@@ -1115,24 +1115,43 @@ mod tests {
         assert!(flexion_error_deg(&out, &truth_at(40.0)) < 0.5);
     }
 
-    #[test]
-    fn fields_that_were_only_roughly_alike_must_agree_over_motion_before_they_are_taken() {
-        // Palm down and still (the constraint sees nothing). A magnet beside the hand turns its
-        // field by 50° and, as the field there varies from place to place, its dip too: 7° off
-        // the forearm's for 10 s (within the gate's tolerance, beyond the close agreement), 3°
-        // after that. Alike in one still pose proves nothing: the hold must stay.
+    /// A still pose with the wrist palm down, deviated by `deviation_deg` (the constraint sees
+    /// nothing there), watched for `seconds` through fields whose relative heading is `field_rad`
+    /// off the truth and whose dips differ by 7° for the first 10 s (within the gate's tolerance,
+    /// beyond the close agreement) and by 3° after: each pair's time and output.
+    fn still_palm_down_in_roughly_alike_fields(
+        deviation_deg: f64,
+        field_rad: f64,
+        seconds: f64,
+    ) -> (Segments, Vec<(f64, GuardOutput)>) {
         let truth = model::segments(
             Limb::Right,
             ArmPosture::new(30.0, 0.0),
-            WristAngles::new(0.0, 0.0, 90.0),
+            WristAngles::new(0.0, deviation_deg, 90.0),
         );
-        let wrong = 50f64.to_radians();
         let mut guard = RelativeHeadingGuard::new();
         let dt = 0.045;
-        for k in 0..(40.0 / dt) as usize {
-            let t = k as f64 * dt;
-            let dip = if t < 10.0 { 7.0 } else { 3.0 };
-            let out = guard.update(&turned(&truth, wrong), (wrong, 0.0), fields(wrong, dip), dt);
+        let outputs = (0..(seconds / dt) as usize)
+            .map(|k| {
+                let t = k as f64 * dt;
+                let dip = if t < 10.0 { 7.0 } else { 3.0 };
+                let seen = turned(&truth, field_rad);
+                (
+                    t,
+                    guard.update(&seen, (field_rad, 0.0), fields(field_rad, dip), dt),
+                )
+            })
+            .collect();
+        (truth, outputs)
+    }
+
+    #[test]
+    fn fields_that_were_only_roughly_alike_must_agree_over_motion_before_they_are_taken() {
+        // A magnet beside the hand turns its field by 50° and, as the field there varies from
+        // place to place, its dip too. Alike in one still pose proves nothing: the hold must stay.
+        let (truth, outputs) =
+            still_palm_down_in_roughly_alike_fields(0.0, 50f64.to_radians(), 40.0);
+        for (t, out) in outputs {
             assert!(out.held && !out.confirmed, "t = {t}: {out:?}");
             assert!(flexion_error_deg(&out, &truth) < 1.0, "t = {t}");
         }
@@ -1140,30 +1159,16 @@ mod tests {
 
     #[test]
     fn a_clean_field_seen_roughly_alike_at_first_still_corrects_the_start_by_a_few_degrees() {
-        // Palm down, still, deviated 6° (the constraint sees nothing). The room's field is
-        // clean, but the two dips differ by 7° for the first 10 s (the accelerometers' offsets
-        // not yet estimated), 3° after: the start is a guess, the hand in line, 6° off. Once the
+        // Deviated 6° in a clean room whose two dips differ at first (the accelerometers'
+        // offsets not yet estimated): the start is a guess, the hand in line, 6° off. Once the
         // fields agree closely, their value corrects it, though the wrist never moves.
-        let truth = model::segments(
-            Limb::Right,
-            ArmPosture::new(30.0, 0.0),
-            WristAngles::new(0.0, 6.0, 90.0),
-        );
-        let mut guard = RelativeHeadingGuard::new();
-        let dt = 0.045;
-        let mut out = None;
-        for k in 0..(30.0 / dt) as usize {
-            let t = k as f64 * dt;
-            let dip = if t < 10.0 { 7.0 } else { 3.0 };
-            let o = guard.update(&truth, (0.0, 0.0), fields(0.0, dip), dt);
-            if t < 10.0 {
-                assert!(o.held && !o.confirmed, "t = {t}: {o:?}");
-            }
-            out = Some(o);
+        let (truth, outputs) = still_palm_down_in_roughly_alike_fields(6.0, 0.0, 30.0);
+        for (t, out) in outputs.iter().filter(|(t, _)| *t < 10.0) {
+            assert!(out.held && !out.confirmed, "t = {t}: {out:?}");
         }
-        let out = out.unwrap();
+        let (_, out) = outputs.last().unwrap();
         assert!(!out.held && out.confirmed, "{out:?}");
-        assert!(flexion_error_deg(&out, &truth) < 0.5, "{out:?}");
+        assert!(flexion_error_deg(out, &truth) < 0.5, "{out:?}");
     }
 
     #[test]
