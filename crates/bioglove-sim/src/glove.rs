@@ -26,7 +26,9 @@ use serde::{Deserialize, Serialize};
 use crate::kinematics::{Body, BodyGeometry, EarthField, MagneticDipole, MagneticDisturbance};
 use crate::rng::SimRng;
 use crate::scenario::{Motion, RigidityExpectation, Scenario};
-use crate::sensor::{Drift, ImuErrors, Reading, SensorModel, ideal_reading, measure, rests_z_down};
+use crate::sensor::{
+    Drift, ImuErrors, Reading, Residue, SensorModel, ideal_reading, measure, rests_z_down,
+};
 
 /// The glove's timing and link behaviour.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -106,6 +108,10 @@ pub struct SimConfig {
     pub dipoles: Vec<MagneticDipole>,
     /// Sensor errors and noise.
     pub sensor: SensorModel,
+    /// Residues of the glove's calibrations taken away from both IMUs (for attributing the
+    /// error; none on a real glove).
+    #[serde(default)]
+    pub removed_residues: Vec<Residue>,
     /// Loop and link timing.
     pub timing: Timing,
     /// Full scales, units and magnetometer axes.
@@ -134,6 +140,7 @@ impl Default for SimConfig {
             scenario_disturbances: true,
             dipoles: Vec::new(),
             sensor: SensorModel::MPU9250,
+            removed_residues: Vec::new(),
             timing: Timing::GLOVE,
             profile: DeviceProfile::GLOVE,
             precision: FramePrecision::DEFAULT,
@@ -568,6 +575,7 @@ impl VirtualGlove {
                 config.mag_calibrated,
                 &mut rng,
             )
+            .without(&config.removed_residues)
         });
         Ok(VirtualGlove {
             motion: scenario.motion.resolve(seed),
@@ -737,7 +745,9 @@ impl VirtualGlove {
         if let CalState::Phase(imu, until) = self.cal
             && t >= until
         {
-            self.errors[imu.index()].recalibrate_mag(&self.config.sensor, &mut self.cal_rng);
+            let errors = &mut self.errors[imu.index()];
+            errors.recalibrate_mag(&self.config.sensor, &mut self.cal_rng);
+            *errors = errors.without(&self.config.removed_residues);
             match imu {
                 ImuId::Hand => {
                     self.send_ack(t, Ack::Ack2);

@@ -42,4 +42,4 @@ pub use glove::{
 };
 pub use kinematics::{BodyGeometry, EarthField, MagneticDipole, MagneticDisturbance, Pose};
 pub use scenario::{Motion, RigidityExpectation, Scenario, ScenarioInfo, Track};
-pub use sensor::{Reading, SensorModel};
+pub use sensor::{Reading, Residue, SensorModel};

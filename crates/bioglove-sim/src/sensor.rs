@@ -205,6 +205,27 @@ pub struct ImuErrors {
     pub gyro_temp_coeff_dps_per_c: Vector3<f64>,
     /// Accelerometer zero-g drift per °C, g.
     pub accel_temp_coeff_g_per_c: Vector3<f64>,
+    /// Gravity's direction in the sensor's axes while the glove lay still for its power-on
+    /// calibration (±z tilted by the rest tilt), as a specific force in g.
+    pub rest_force_g: Vector3<f64>,
+}
+
+/// One of the residues the glove's own calibrations leave in an IMU, which
+/// [`ImuErrors::without`] takes away to tell how much of the error each one causes
+/// (`bioglove bench sim --without`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Residue {
+    /// What the power-on calibration's pose leaves in the accelerometer offset: the board's tilt
+    /// on the table and the noise of the mean. Without it the glove lay exactly level (the scale
+    /// error along gravity stays in the offset, as the firmware's calibration leaves it).
+    RestTilt,
+    /// The accelerometer's scale and cross-axis errors.
+    AccelAxes,
+    /// The gyroscope's scale and cross-axis errors.
+    GyroAxes,
+    /// What `cal` leaves of the magnetometer's hard iron, and its scale (soft-iron) error.
+    MagIron,
 }
 
 /// How the sensor has drifted since its at-rest calibration.
@@ -292,7 +313,37 @@ impl ImuErrors {
             gyro_offset_dps,
             accel_offset_g,
             stored_hard_iron_mg,
+            rest_force_g: rest_force,
         }
+    }
+
+    /// The same IMU with these residues taken away, every other error as drawn (so that a
+    /// comparison with and without is paired, seed by seed).
+    pub fn without(mut self, residues: &[Residue]) -> Self {
+        for residue in residues {
+            match residue {
+                Residue::AccelAxes => {
+                    // A perfect matrix at power-on too: the firmware's mean loses the part the
+                    // matrix added to the resting gravity.
+                    self.accel_offset_g -=
+                        (self.accel_matrix - Matrix3::identity()) * self.rest_force_g;
+                    self.accel_matrix = Matrix3::identity();
+                }
+                Residue::GyroAxes => self.gyro_matrix = Matrix3::identity(),
+                Residue::MagIron => {
+                    self.mag_matrix = Matrix3::identity();
+                    if self.stored_hard_iron_mg != Vector3::zeros() {
+                        self.stored_hard_iron_mg = self.hard_iron_mg;
+                    }
+                }
+                Residue::RestTilt => {
+                    let level = Vector3::new(0.0, 0.0, self.rest_force_g.z.signum());
+                    self.accel_offset_g = self.accel_matrix * level + self.accel_bias_g - level;
+                    self.rest_force_g = level;
+                }
+            }
+        }
+        self
     }
 
     /// The glove's `cal` routine: the min/max mid-point estimate of the hard iron, with its
@@ -432,6 +483,74 @@ mod tests {
         );
         assert!((r.gyro_dps.x - 2000.0).abs() < 0.1);
         assert!((r.accel_g.x - 2.0).abs() < 1e-3 && (r.accel_g.y + 2.0).abs() < 1e-9);
+    }
+
+    /// The accelerometer's reading of a still force, without noise, in g.
+    fn still_accel(errors: &ImuErrors, force_g: Vector3<f64>) -> Vector3<f64> {
+        let quiet = SensorModel {
+            gyro_noise_density_dps_per_rt_hz: 0.0,
+            accel_noise_density_g_per_rt_hz: 0.0,
+            mag_noise_mg: 0.0,
+            ..SensorModel::MPU9250
+        };
+        let mut rng = SimRng::new(0);
+        let zero = Vector3::zeros();
+        let drift = Drift::default();
+        let p = DeviceProfile::GLOVE;
+        measure(errors, &quiet, &p, zero, force_g, zero, &drift, &mut rng).accel_g
+    }
+
+    #[test]
+    fn residues_taken_away_leave_the_other_errors_as_drawn() {
+        let directions = [
+            Vector3::x(),
+            -Vector3::y(),
+            Vector3::z(),
+            Vector3::new(0.6, 0.0, 0.8),
+        ];
+        let worst = |e: &ImuErrors| {
+            directions
+                .iter()
+                .map(|&f| (still_accel(e, f) - f).amax())
+                .fold(0.0, f64::max)
+        };
+        let lsb = DeviceProfile::GLOVE.accel_g_per_count();
+        for seed in 0..20 {
+            let mut rng = SimRng::new(seed);
+            let drawn = ImuErrors::draw(&SensorModel::MPU9250, false, true, &mut rng);
+            let both = [Residue::RestTilt, Residue::AccelAxes];
+            let clean = drawn.without(&both);
+            // Both taken away, in either order: gravity reads true in every direction.
+            let other_order = drawn.without(&[Residue::AccelAxes, Residue::RestTilt]);
+            assert!((clean.accel_offset_g - other_order.accel_offset_g).amax() < 1e-12);
+            assert_eq!(clean.accel_matrix, other_order.accel_matrix);
+            assert!(worst(&drawn) > 0.005, "seed {seed}: {}", worst(&drawn));
+            assert!(worst(&clean) <= lsb, "seed {seed}: {}", worst(&clean));
+            // The axes alone: the power-on calibration still makes its pose read 1 g on z.
+            let axes = drawn.without(&[Residue::AccelAxes]);
+            assert_eq!(axes.accel_matrix, Matrix3::identity());
+            let at_rest = still_accel(&axes, drawn.rest_force_g);
+            assert!(
+                (at_rest - Vector3::z()).amax() < 0.002,
+                "seed {seed}: {at_rest}"
+            );
+            // Nothing else changed.
+            let untouched = ImuErrors {
+                accel_matrix: drawn.accel_matrix,
+                accel_offset_g: drawn.accel_offset_g,
+                rest_force_g: drawn.rest_force_g,
+                ..clean
+            };
+            assert_eq!(untouched, drawn);
+            let mag = drawn.without(&[Residue::MagIron]);
+            assert_eq!(mag.stored_hard_iron_mg, drawn.hard_iron_mg);
+            assert_eq!(mag.gyro_matrix, drawn.gyro_matrix);
+        }
+        // A glove that has not run `cal` holds no bias, and still holds none.
+        let mut rng = SimRng::new(1);
+        let uncalibrated = ImuErrors::draw(&SensorModel::MPU9250, false, false, &mut rng);
+        let mag = uncalibrated.without(&[Residue::MagIron]);
+        assert_eq!(mag.stored_hard_iron_mg, Vector3::zeros());
     }
 
     #[test]

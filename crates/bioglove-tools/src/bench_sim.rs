@@ -28,7 +28,8 @@ use bioglove_sim::kinematics::{Body, random_misalignment};
 use bioglove_sim::rng::SimRng;
 use bioglove_sim::scenario::{CALIBRATION_LEAD_S, LEAD_IN_S};
 use bioglove_sim::{
-    MagneticDipole, MagneticDisturbance, Scenario, SensorModel, SimConfig, Timing, simulate,
+    MagneticDipole, MagneticDisturbance, Residue, Scenario, SensorModel, SimConfig, Timing,
+    simulate,
 };
 use nalgebra::Vector3;
 use serde::Serialize;
@@ -265,6 +266,11 @@ pub struct BenchSimArgs {
     /// The loop rate, Hz (the glove's is about 22; other IMUs run at 40 or more).
     #[arg(long, default_value_t = Timing::GLOVE.rate_hz)]
     pub rate_hz: f64,
+    /// Take these residues of the glove's calibrations away from both IMUs, every other error
+    /// as drawn, to tell how much of the error each causes (comma-separated; `--sensors
+    /// calibrated` takes them all away but draws its errors anew).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub without: Vec<ResidueArg>,
     /// Leave the accelerometer readings as the glove sends them (no offset estimated from still
     /// poses), for comparison.
     #[arg(long)]
@@ -288,6 +294,32 @@ impl From<ImuArg> for ImuId {
         match imu {
             ImuArg::Hand => ImuId::Hand,
             ImuArg::Arm => ImuId::Arm,
+        }
+    }
+}
+
+/// A residue of the glove's calibrations (`--without`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[value(rename_all = "kebab-case")]
+pub enum ResidueArg {
+    /// The board's tilt on the table during the power-on calibration (and the noise of its
+    /// mean), which the accelerometer offset keeps.
+    RestTilt,
+    /// The accelerometer's scale and cross-axis errors.
+    AccelAxes,
+    /// The gyroscope's scale and cross-axis errors.
+    GyroAxes,
+    /// The magnetometer's hard iron left after `cal`, and its scale error.
+    MagIron,
+}
+
+impl From<ResidueArg> for Residue {
+    fn from(residue: ResidueArg) -> Residue {
+        match residue {
+            ResidueArg::RestTilt => Residue::RestTilt,
+            ResidueArg::AccelAxes => Residue::AccelAxes,
+            ResidueArg::GyroAxes => Residue::GyroAxes,
+            ResidueArg::MagIron => Residue::MagIron,
         }
     }
 }
@@ -462,6 +494,7 @@ pub fn run_one(
         placement,
         scenario_disturbances: false,
         sensor: args.sensors.model(),
+        removed_residues: args.without.iter().map(|&r| Residue::from(r)).collect(),
         timing: Timing {
             rate_hz: args.rate_hz,
             ..match args.timing {
@@ -838,6 +871,7 @@ mod tests {
             sensors: SensorsArg::Mpu9250,
             timing: TimingArg::Glove,
             rate_hz: Timing::GLOVE.rate_hz,
+            without: Vec::new(),
             no_accel_offset: false,
             disturbed_imu: ImuArg::Hand,
         }
@@ -869,6 +903,19 @@ mod tests {
         };
         // Standing still for a minute, the error is what the sensors' calibration leaves.
         let glove = worst_static(&a);
+        // The same errors but two residues: the rest pose is the power-on pose, where the
+        // board's tilt on the table tilts the attitude and the hard iron `cal` left turns the
+        // heading; each alone leaves more than a degree, the two together almost nothing.
+        let mut without = |residues: &[ResidueArg]| {
+            a.without = residues.to_vec();
+            worst_static(&a)
+        };
+        let level = without(&[ResidueArg::RestTilt]);
+        let iron = without(&[ResidueArg::MagIron]);
+        let neither = without(&[ResidueArg::RestTilt, ResidueArg::MagIron]);
+        assert!(level > 1.0 && iron > 1.0, "{level}°, {iron}°");
+        assert!(neither < 0.3, "{neither}°");
+        a.without.clear();
         a.sensors = SensorsArg::Calibrated;
         let calibrated = worst_static(&a);
         a.sensors = SensorsArg::Ideal;
