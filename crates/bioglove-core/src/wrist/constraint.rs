@@ -38,7 +38,9 @@
 //!
 //! [`RelativeHeadingGuard`] keeps a value of x:
 //!
-//! - it follows the field (time constant [`FOLLOW_TAU_S`]) while that stays within
+//! - it follows the field (time constant [`FOLLOW_TAU_S`]; over the first [`FOLLOW_TAU_S`] of
+//!   the session it is the mean of the values since the start, so that the first pair's noise
+//!   does not linger) while that stays within
 //!   [`INNOVATION_TOLERANCE_DEG`], both IMUs see the same strength and dip, and the field's value
 //!   keeps the wrist within its range of motion (`PLAUSIBLE_DEG`: a field turned at one IMU
 //!   without a change of strength or dip, invisible to the other tests, shows there when it
@@ -543,6 +545,8 @@ pub struct RelativeHeadingGuard {
     /// Low-passed differences of the two fields: relative strength, dip (degrees).
     difference_lp: Option<(f64, f64)>,
     fit: ConstraintFit,
+    /// Pairs since the start (the first pair sets the value from one pair's field).
+    pairs: u32,
     /// What the field's relative heading was off by with the hand in line during the mounting
     /// calibration ([`NeutralHeading`]): taken off every field value.
     field_bias: FieldBias,
@@ -742,8 +746,13 @@ impl RelativeHeadingGuard {
             // range (a disturbance that turned it without changing its strength and dip).
             self.held = true;
         }
+        self.pairs = self.pairs.saturating_add(1);
         if !self.held {
-            let k = dt / (dt + FOLLOW_TAU_S);
+            // The first value is one pair's worth of the field's noise (about 1.5° at the glove's
+            // magnetometers, more while the filters' own headings settle): over the first
+            // FOLLOW_TAU_S the kept value is the mean of the pairs since the start, then it
+            // forgets at the slow rate.
+            let k = (dt / (dt + FOLLOW_TAU_S)).max(1.0 / f64::from(self.pairs));
             trusted = wrap_rad(trusted + k * innovation);
             if consistent {
                 self.confirmed = true;
@@ -897,6 +906,34 @@ mod tests {
         };
         assert!(worst(false) > 5.0, "{}", worst(false));
         assert!(worst(true) < 0.1, "{}", worst(true));
+    }
+
+    #[test]
+    fn the_first_noisy_field_values_are_averaged_not_kept() {
+        // Still thumb-up, where the constraint cannot see the heading: only the field sets it.
+        let truth = model::segments(
+            Limb::Right,
+            ArmPosture::new(0.0, 0.0),
+            WristAngles::new(20.0, 0.0, 0.0),
+        );
+        let dt = 0.045;
+        let mut guard = RelativeHeadingGuard::new();
+        let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut error_after_5_s = f64::NAN;
+        for k in 0..=(5.0 / dt) as usize {
+            // The filters' relative heading: 2.5° off on the first pair (their headings have
+            // just been set from one reading each), then the readings' noise, ±1.5° uniform.
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let noise = ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 3f64.to_radians();
+            let seen = if k == 0 { 2.5f64.to_radians() } else { noise };
+            let out = guard.update(&turned(&truth, seen), (seen, 0.0), fields(seen, 0.0), dt);
+            assert!(!out.held, "k = {k}");
+            error_after_5_s = flexion_error_deg(&out, &truth);
+        }
+        // Kept at the slow rate alone, the first pair's 2.5° would still be 1.9° off.
+        assert!(error_after_5_s < 0.4, "{error_after_5_s}°");
     }
 
     #[test]
