@@ -51,7 +51,7 @@
 //!   confident fit more than [`SEED_DISTANCE_DEG`] away replaces it, and wherever a pose sees the
 //!   heading a small step removes the remaining twist (time constant [`KINEMATIC_TAU_S`]);
 //! - the hold ends when the field comes back to the held value, or when it has been consistent
-//!   for [`FIELD_CONSISTENT_S`] and the constraint does not contradict it; the value then jumps to
+//!   for [`FIELD_CONSISTENT_S`] since the hold began and the constraint does not contradict it; the value then jumps to
 //!   the field's, even if the field was never seen undisturbed before. Once the two IMUs have been
 //!   seen in different fields, that stretch must also include [`CONSISTENT_MOTION_DEG`] of wrist
 //!   motion (a field that varies from place to place can look alike at both IMUs in one pose),
@@ -745,6 +745,12 @@ impl RelativeHeadingGuard {
             // constraint contradicts the field or the field's value puts the wrist out of its
             // range (a disturbance that turned it without changing its strength and dip).
             self.held = true;
+            // The stretch that led here does not vouch for the field: its low-passed values lag
+            // a disturbance coming in, so consistency must be shown anew from this pair on.
+            self.agree_s = 0.0;
+            self.stretch_start_rad = close.then_some(measured);
+            self.stretch_pose = close.then_some(pose);
+            self.stretch_motion_rad = 0.0;
         }
         self.pairs = self.pairs.saturating_add(1);
         if !self.held {
@@ -906,6 +912,35 @@ mod tests {
         };
         assert!(worst(false) > 5.0, "{}", worst(false));
         assert!(worst(true) < 0.1, "{}", worst(true));
+    }
+
+    #[test]
+    fn a_disturbance_coming_in_within_a_second_is_not_taken_on_its_way() {
+        // Still thumb-up, where the constraint cannot see the heading. The first pair's reading
+        // is 1.5° off (one reading's noise), the rest exact; from 10 s the hand's field turns by
+        // 40° within one second and its dip by 20° within two, and the filters reject it.
+        let truth = model::segments(
+            Limb::Right,
+            ArmPosture::new(0.0, 0.0),
+            WristAngles::new(20.0, 0.0, 0.0),
+        );
+        let dt = 0.045;
+        let mut guard = RelativeHeadingGuard::new();
+        let mut worst: f64 = 0.0;
+        for k in 0..(20.0 / dt) as usize {
+            let t = k as f64 * dt;
+            let first = if k == 0 { -1.5f64.to_radians() } else { 0.0 };
+            let turn = (t - 10.0).clamp(0.0, 1.0) * -0.7 + first;
+            let dip = (t - 10.0).clamp(0.0, 2.0) * -10.0;
+            let out = guard.update(&turned(&truth, first), (first, 0.0), fields(turn, dip), dt);
+            if t >= 10.0 {
+                worst = worst.max(flexion_error_deg(&out, &truth));
+            }
+        }
+        // The low-passed field lags the turn: once it is 4° off the kept value the guard holds.
+        // The stretch of agreement that began at the first pair, 1.5° away, must not end that
+        // hold at once at the lagging value.
+        assert!(worst < 0.5, "{worst}°");
     }
 
     #[test]
