@@ -914,16 +914,22 @@ mod tests {
         assert!(worst(true) < 0.1, "{}", worst(true));
     }
 
-    #[test]
-    fn a_disturbance_coming_in_within_a_second_is_not_taken_on_its_way() {
-        // Still thumb-up, where the constraint cannot see the heading. The first pair's reading
-        // is 1.5° off (one reading's noise), the rest exact; from 10 s the hand's field turns by
-        // 40° within one second and its dip by 20° within two, and the filters reject it.
-        let truth = model::segments(
+    /// Forearm thumb-up, wrist flexed 20°, still: a pose where the constraint cannot see the
+    /// relative heading, so only the field sets it.
+    fn still_thumb_up() -> Segments {
+        model::segments(
             Limb::Right,
             ArmPosture::new(0.0, 0.0),
             WristAngles::new(20.0, 0.0, 0.0),
-        );
+        )
+    }
+
+    #[test]
+    fn a_disturbance_coming_in_within_a_second_is_not_taken_on_its_way() {
+        // The first pair's reading is 1.5° off (one reading's noise), the rest exact; from 10 s
+        // the hand's field turns by 40° within one second and its dip by 20° within two, and
+        // the filters reject it.
+        let truth = still_thumb_up();
         let dt = 0.045;
         let mut guard = RelativeHeadingGuard::new();
         let mut worst: f64 = 0.0;
@@ -945,12 +951,7 @@ mod tests {
 
     #[test]
     fn the_first_noisy_field_values_are_averaged_not_kept() {
-        // Still thumb-up, where the constraint cannot see the heading: only the field sets it.
-        let truth = model::segments(
-            Limb::Right,
-            ArmPosture::new(0.0, 0.0),
-            WristAngles::new(20.0, 0.0, 0.0),
-        );
+        let truth = still_thumb_up();
         let dt = 0.045;
         let mut guard = RelativeHeadingGuard::new();
         let mut state: u64 = 0x2545_f491_4f6c_dd1d;
