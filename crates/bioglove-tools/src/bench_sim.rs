@@ -14,7 +14,9 @@
 //! misalignments) and pools the rows. `--sensors` and `--timing` split the error between the
 //! algorithms and what the glove leaves them: `--sensors calibrated` removes the calibration
 //! residues of the glove's own routines ([`SensorModel::MPU9250_CALIBRATED`]), `--sensors ideal
-//! --timing ideal` leaves perfect sensors sampled exactly at 22 Hz.
+//! --timing ideal` leaves perfect sensors sampled exactly at 22 Hz. `--without` takes single
+//! residues away ([`Residue`]) with every other error as drawn, so that each one's share is a
+//! paired comparison, seed by seed.
 
 use std::fmt::Write as _;
 use std::ops::ControlFlow;

@@ -51,10 +51,11 @@
 //!   confident fit more than [`SEED_DISTANCE_DEG`] away replaces it, and wherever a pose sees the
 //!   heading a small step removes the remaining twist (time constant [`KINEMATIC_TAU_S`]);
 //! - the hold ends when the field comes back to the held value, or when it has been consistent
-//!   for [`FIELD_CONSISTENT_S`] since the hold began and the constraint does not contradict it; the value then jumps to
-//!   the field's, even if the field was never seen undisturbed before. Once the two IMUs have been
-//!   seen in different fields, that stretch must also include [`CONSISTENT_MOTION_DEG`] of wrist
-//!   motion (a field that varies from place to place can look alike at both IMUs in one pose),
+//!   for [`FIELD_CONSISTENT_S`] since the hold began and the constraint does not contradict it;
+//!   the value then jumps to the field's, even if the field was never seen undisturbed before.
+//!   Once the two IMUs have been seen in different fields, that stretch must also include
+//!   [`CONSISTENT_MOTION_DEG`] of wrist motion (a field that varies from place to place can look
+//!   alike at both IMUs in one pose),
 //!   and so must one after fields only roughly alike unless it moves the value by at most
 //!   [`STILL_STEP_DEG`]; its value must not be one shown wrong in the last [`REFUTED_MEMORY_S`]
 //!   (out of the wrist's range or contradicted by the constraint: x is one constant for every
