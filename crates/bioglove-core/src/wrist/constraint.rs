@@ -40,13 +40,13 @@
 //!
 //! - it follows the field (time constant [`FOLLOW_TAU_S`]; over the first [`FOLLOW_TAU_S`] of
 //!   the session it is the mean of the values since the start, so that the first pair's noise
-//!   does not linger) while that stays within
-//!   [`INNOVATION_TOLERANCE_DEG`], both IMUs see the same strength and dip, and the field's value
-//!   keeps the wrist within its range of motion (`PLAUSIBLE_DEG`: a field turned at one IMU
-//!   without a change of strength or dip, invisible to the other tests, shows there when it
-//!   would put the hand beside or behind the forearm); "the field" is the
-//!   filters' own relative heading (`δ_hand − δ_arm`, smoothed by their magnetometer gains) where
-//!   it agrees with the readings' within that tolerance, the readings' where it does not;
+//!   does not linger) while that stays within [`INNOVATION_TOLERANCE_DEG`], both IMUs see the
+//!   same strength and dip, and the field's value keeps the wrist within its range of motion
+//!   (`PLAUSIBLE_DEG`: a field turned at one IMU without a change of strength or dip, invisible
+//!   to the other tests, shows there when it would put the hand beside or behind the forearm);
+//!   "the field" is the filters' own relative heading (`δ_hand − δ_arm`, smoothed by their
+//!   magnetometer gains) where it agrees with the readings' within that tolerance, the
+//!   readings' where it does not;
 //! - otherwise the value is *held* (the gyros carry it), and the constraint corrects it: a
 //!   confident fit more than [`SEED_DISTANCE_DEG`] away replaces it, and wherever a pose sees the
 //!   heading a small step removes the remaining twist (time constant [`KINEMATIC_TAU_S`]);
