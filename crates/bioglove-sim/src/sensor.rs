@@ -332,6 +332,8 @@ impl ImuErrors {
                 Residue::GyroAxes => self.gyro_matrix = Matrix3::identity(),
                 Residue::MagIron => {
                     self.mag_matrix = Matrix3::identity();
+                    // A glove that has not run `cal` yet holds zero: it keeps holding zero (the
+                    // whole hard iron is then what `cal` will find, not a residue of it).
                     if self.stored_hard_iron_mg != Vector3::zeros() {
                         self.stored_hard_iron_mg = self.hard_iron_mg;
                     }
