@@ -822,6 +822,27 @@ pub const CALIBRATION_LEAD_S: f64 = 2.0;
 /// The move from the procedure's end into the next scenario's first pose, seconds.
 pub const CALIBRATION_MOVE_S: f64 = 3.0;
 
+/// The still poses of [`Scenario::still_poses`], (pronation, elevation) in degrees with the
+/// forearm at one heading and the wrist straight. Each IMU sees gravity along both ends of its
+/// three axes: along its dorsal axis palm up and palm down, along its radial axis thumb up and
+/// thumb down, along its length fingers up and down (with the glove on, thumb down takes a turn
+/// of the shoulder as well; off the limb, the glove laid on a book turned through its faces).
+pub const STILL_POSES: [(f64, f64); 7] = [
+    (0.0, 0.0),
+    (-90.0, 0.0),
+    (-90.0, 90.0),
+    (-90.0, -90.0),
+    (90.0, 0.0),
+    (180.0, 0.0),
+    (0.0, 0.0),
+];
+/// How long each still pose is held, seconds: two of the offset estimate's still windows.
+pub const STILL_POSE_HOLD_S: f64 = 2.0;
+/// The turn from one still pose to the next, seconds.
+pub const STILL_POSE_TURN_S: f64 = 1.5;
+/// The move from the last still pose into the scenario's first pose, seconds.
+pub const STILL_POSES_MOVE_S: f64 = 3.0;
+
 /// The palm step's keys from `start_s`: to `+a` and held, to `−a` and held, back to 0, in the
 /// step's 5 s.
 fn turn_and_hold_keys(start_s: f64, a: f64) -> Track {
@@ -887,21 +908,88 @@ impl Scenario {
     /// first pose, then this scenario, which starts [`Scenario::after_calibration_offset_s`]
     /// into the result. The scenario's own disturbances move with it.
     pub fn after_mounting_calibration(&self) -> Scenario {
-        let calibration = Scenario::mounting_calibration();
-        let lead = CALIBRATION_LEAD_S;
-        let offset = Self::after_calibration_offset_s();
-        let join = |procedure: &Track, scenario: &Track| Track::Then {
+        self.after_procedure(
+            &Scenario::mounting_calibration(),
+            CALIBRATION_LEAD_S,
+            CALIBRATION_MOVE_S,
+            "the mounting calibration",
+        )
+    }
+
+    /// The glove turned through still poses that show each IMU gravity along both ends of its
+    /// three axes ([`STILL_POSES`]), forearm and hand in line, then a [`STILL_POSES_MOVE_S`]
+    /// move into this scenario's first pose, then this scenario, which starts
+    /// [`Scenario::after_still_poses_offset_s`] into the result. It is what a check of the glove
+    /// before an evaluation would give the trackers' accelerometer offset estimate
+    /// (`bioglove_core::fusion::accel_offset`): still means in every direction, so that the part
+    /// of the offset along a direction the evaluation never turns an IMU to is seen too.
+    pub fn after_still_poses(&self) -> Scenario {
+        self.after_procedure(
+            &Scenario::still_poses(),
+            0.0,
+            STILL_POSES_MOVE_S,
+            "six still poses",
+        )
+    }
+
+    /// The still poses of [`Scenario::after_still_poses`] on their own, forearm heading 30°.
+    pub fn still_poses() -> Scenario {
+        let mut pronation = Vec::new();
+        let mut elevation = Vec::new();
+        let mut t = 0.0;
+        for (i, &(p, e)) in STILL_POSES.iter().enumerate() {
+            if i > 0 {
+                t += STILL_POSE_TURN_S;
+            }
+            for t_s in [t, t + STILL_POSE_HOLD_S] {
+                pronation.push(Key { t_s, value: p });
+                elevation.push(Key { t_s, value: e });
+            }
+            t += STILL_POSE_HOLD_S;
+        }
+        Scenario {
+            name: "still_poses".into(),
+            description: "the glove turned through six still poses, wrist straight: thumb up, palm up, fingers up, fingers down, palm down, thumb down, thumb up".into(),
+            duration_s: t,
+            motion: Motion {
+                heading_deg: Track::Constant(HEADING_DEG),
+                elevation_deg: Track::Keys(elevation),
+                pronation_deg: Track::Keys(pronation),
+                flexion_deg: Track::Constant(0.0),
+                deviation_deg: Track::Constant(0.0),
+            },
+            disturbances: Vec::new(),
+            rigidity: None,
+        }
+    }
+
+    /// Where the scenario starts in [`Scenario::after_still_poses`], seconds.
+    pub fn after_still_poses_offset_s() -> f64 {
+        Scenario::still_poses().duration_s + STILL_POSES_MOVE_S
+    }
+
+    /// `procedure` after `lead_s` still in its first pose, a `move_s` move into this scenario's
+    /// first pose, then this scenario with its disturbances moved along.
+    fn after_procedure(
+        &self,
+        procedure: &Scenario,
+        lead_s: f64,
+        move_s: f64,
+        what: &str,
+    ) -> Scenario {
+        let offset = lead_s + procedure.duration_s + move_s;
+        let join = |first: &Track, then: &Track| Track::Then {
             first: Box::new(Track::Then {
-                first: Box::new(Track::Constant(procedure.value(0.0))),
-                switch_s: lead,
+                first: Box::new(Track::Constant(first.value(0.0))),
+                switch_s: lead_s,
                 move_s: 0.0,
-                second: Box::new(procedure.clone()),
+                second: Box::new(first.clone()),
             }),
-            switch_s: lead + CALIBRATION_DURATION_S,
-            move_s: CALIBRATION_MOVE_S,
-            second: Box::new(scenario.clone()),
+            switch_s: lead_s + procedure.duration_s,
+            move_s,
+            second: Box::new(then.clone()),
         };
-        let (c, m) = (&calibration.motion, &self.motion);
+        let (c, m) = (&procedure.motion, &self.motion);
         let motion = Motion {
             heading_deg: join(&c.heading_deg, &m.heading_deg),
             elevation_deg: join(&c.elevation_deg, &m.elevation_deg),
@@ -911,7 +999,7 @@ impl Scenario {
         };
         Scenario {
             name: self.name.clone(),
-            description: format!("the mounting calibration, then {}", self.description),
+            description: format!("{what}, then {}", self.description),
             duration_s: offset + self.duration_s,
             motion,
             disturbances: self
@@ -1021,6 +1109,18 @@ impl Scenario {
 mod tests {
     use super::*;
 
+    fn same_pose(a: Pose, b: Pose) -> bool {
+        [
+            (a.heading_deg, b.heading_deg),
+            (a.elevation_deg, b.elevation_deg),
+            (a.pronation_deg, b.pronation_deg),
+            (a.flexion_deg, b.flexion_deg),
+            (a.deviation_deg, b.deviation_deg),
+        ]
+        .iter()
+        .all(|(x, y)| (x - y).abs() < 1e-9)
+    }
+
     #[test]
     fn names_are_unique_and_found() {
         let list = Scenario::list();
@@ -1091,17 +1191,7 @@ mod tests {
         let after = original.after_mounting_calibration();
         let offset = Scenario::after_calibration_offset_s();
         assert!((after.duration_s - (offset + original.duration_s)).abs() < 1e-9);
-        let same = |a: Pose, b: Pose| {
-            [
-                (a.heading_deg, b.heading_deg),
-                (a.elevation_deg, b.elevation_deg),
-                (a.pronation_deg, b.pronation_deg),
-                (a.flexion_deg, b.flexion_deg),
-                (a.deviation_deg, b.deviation_deg),
-            ]
-            .iter()
-            .all(|(x, y)| (x - y).abs() < 1e-9)
-        };
+        let same = same_pose;
         // Still before the procedure, then the procedure on its own clock.
         assert!(same(after.motion.pose(0.0), calibration.motion.pose(0.0)));
         assert!(after.motion.is_static(CALIBRATION_LEAD_S - 0.1));
@@ -1121,6 +1211,50 @@ mod tests {
             );
         }
         assert!(!after.motion.is_static(offset - CALIBRATION_MOVE_S / 2.0));
+    }
+
+    #[test]
+    fn the_still_poses_show_each_imu_gravity_along_both_ends_of_each_axis() {
+        use crate::kinematics::{arm_segment, hand_segment};
+        use bioglove_core::Limb;
+        use nalgebra::Vector3;
+        let poses = Scenario::still_poses();
+        for limb in [Limb::Left, Limb::Right] {
+            // Which signed axis of each segment points up in each hold's middle.
+            let mut seen = [[false; 6]; 2];
+            let mut t = STILL_POSE_HOLD_S / 2.0;
+            while t < poses.duration_s {
+                assert!(poses.motion.is_static(t), "{t} s");
+                let pose = poses.motion.pose(t);
+                for (i, q) in [hand_segment(limb, &pose), arm_segment(limb, &pose)]
+                    .iter()
+                    .enumerate()
+                {
+                    let up = q.inverse() * Vector3::z();
+                    let (axis, value) = up.iamax_full();
+                    let value = up[(axis, value)];
+                    assert!(value.abs() > 0.999, "{limb:?} {t} s: {up:?}");
+                    seen[i][2 * axis + usize::from(value < 0.0)] = true;
+                }
+                t += STILL_POSE_HOLD_S + STILL_POSE_TURN_S;
+            }
+            assert_eq!(seen, [[true; 6]; 2], "{limb:?}");
+        }
+        // The scenario follows them, and its disturbances move with it.
+        let original = Scenario::by_name("metal_instrument").unwrap();
+        let after = original.after_still_poses();
+        let offset = Scenario::after_still_poses_offset_s();
+        let same = same_pose;
+        assert!(same(after.motion.pose(0.0), poses.motion.pose(0.0)));
+        assert!(!after.motion.is_static(offset - STILL_POSES_MOVE_S / 2.0));
+        for t in [0.0, 5.0, original.duration_s - 0.1] {
+            let (a, b) = (after.motion.pose(offset + t), original.motion.pose(t));
+            assert!(same(a, b), "{t} s: {a:?} {b:?}");
+        }
+        assert_eq!(
+            after.disturbances[0].start_s,
+            original.disturbances[0].start_s + offset
+        );
     }
 
     #[test]

@@ -16,7 +16,9 @@
 //! residues of the glove's own routines ([`SensorModel::MPU9250_CALIBRATED`]), `--sensors ideal
 //! --timing ideal` leaves perfect sensors sampled exactly at 22 Hz. `--without` takes single
 //! residues away ([`Residue`]) with every other error as drawn, so that each one's share is a
-//! paired comparison, seed by seed.
+//! paired comparison, seed by seed. `--still-poses` records the glove turned through six still
+//! poses before each scenario ([`Scenario::after_still_poses`]): what a check of the glove
+//! before an evaluation would give the accelerometer offset estimate.
 
 use std::fmt::Write as _;
 use std::ops::ControlFlow;
@@ -277,6 +279,12 @@ pub struct BenchSimArgs {
     /// poses), for comparison.
     #[arg(long)]
     pub no_accel_offset: bool,
+    /// Record the glove turned through six still poses before each scenario (before the mounting
+    /// calibration in `misaligned_calibrated`), as a check of the glove before an evaluation
+    /// would: the accelerometer offset estimate then sees every direction. Scored on the
+    /// scenario only; the conditions' disturbances come as late in the scenario as without.
+    #[arg(long)]
+    pub still_poses: bool,
     /// The IMU the `magnetic_disturbance` and `disturbance_*` conditions disturb.
     #[arg(long, value_enum, default_value = "hand")]
     pub disturbed_imu: ImuArg,
@@ -481,6 +489,18 @@ fn apply_condition(
     }
 }
 
+/// Moves the condition's disturbances along with a scenario recorded `prefix_s` later: one
+/// already there at the start stays there from the start and leaves as late in the scenario.
+fn delay_disturbances(config: &mut SimConfig, prefix_s: f64) {
+    for d in &mut config.disturbances {
+        if d.start_s + d.ramp_s <= 0.0 {
+            d.hold_s += prefix_s;
+        } else {
+            d.start_s += prefix_s;
+        }
+    }
+}
+
 /// Simulates one scenario in one condition and scores both methods.
 pub fn run_one(
     scenario: &Scenario,
@@ -507,6 +527,12 @@ pub fn run_one(
         ..SimConfig::default()
     };
     apply_condition(&mut config, condition, scenario, seed, args);
+    let poses_s = if args.still_poses {
+        Scenario::after_still_poses_offset_s()
+    } else {
+        0.0
+    };
+    delay_disturbances(&mut config, poses_s);
     // The calibrated condition records the procedure first, in the same session, as a
     // clinician does: what the trackers learn during it (offsets, field) carries over.
     let (recorded, scored_from_s) = if condition == Condition::MisalignedCalibrated {
@@ -516,6 +542,11 @@ pub fn run_one(
         )
     } else {
         (scenario.clone(), 0.0)
+    };
+    let (recorded, scored_from_s) = if args.still_poses {
+        (recorded.after_still_poses(), scored_from_s + poses_s)
+    } else {
+        (recorded, scored_from_s)
     };
     let sim =
         simulate(&recorded, &config).with_context(|| format!("simulating {}", scenario.name))?;
@@ -533,7 +564,7 @@ pub fn run_one(
     for_each_scored_pair(&sim, &config.profile, &mut session, |session, row| {
         if condition == Condition::MisalignedCalibrated
             && !calibration_started
-            && row.t_s >= CALIBRATION_LEAD_S
+            && row.t_s >= poses_s + CALIBRATION_LEAD_S
         {
             session
                 .start_mounting_calibration(row.t_s)
@@ -544,7 +575,7 @@ pub fn run_one(
             return Ok(ControlFlow::Continue(()));
         }
         if condition == Condition::MisalignedNeutral && !neutral_set {
-            if row.t_s < LEAD_IN_S - 1.0 {
+            if row.t_s < poses_s + LEAD_IN_S - 1.0 {
                 return Ok(ControlFlow::Continue(()));
             }
             let straight = [
@@ -875,6 +906,7 @@ mod tests {
             rate_hz: Timing::GLOVE.rate_hz,
             without: Vec::new(),
             no_accel_offset: false,
+            still_poses: false,
             disturbed_imu: ImuArg::Hand,
         }
     }
@@ -942,6 +974,39 @@ mod tests {
         let ratio = samples(&a) / at_22;
         assert!((ratio - 40.0 / 22.0).abs() < 0.02, "{ratio}");
         assert!(worst_static(&a) < 0.1);
+    }
+
+    #[test]
+    fn still_poses_before_the_scenario_show_the_offset_along_the_forearm() {
+        // Palm-down and still, a tilt of the forearm in the plane of flexion comes from the part
+        // of its accelerometer offset along its length, which no pose of the scenario shows;
+        // fingers up and down before it do. Seeds 1 and 5 leave more than 1.5° that way.
+        // Measured (flexion RMSE): 2.02° → 0.16° and 2.79° → 0.40°.
+        let without = args(FilterConfig::default());
+        let with = BenchSimArgs {
+            still_poses: true,
+            ..without.clone()
+        };
+        let rest = Scenario::by_name("rest").unwrap();
+        let flexion = |a: &BenchSimArgs, seed| {
+            let rows = run_one(&rest, Condition::Ideal, seed, a).unwrap();
+            let row = rows
+                .into_iter()
+                .find(|r| r.method == "default" && r.movement == "flexion_extension")
+                .unwrap();
+            (row.rmse_all, row.samples)
+        };
+        for seed in [1, 5] {
+            let (before, scored) = flexion(&without, seed);
+            let (after, scored_after) = flexion(&with, seed);
+            assert!(before > 1.5, "seed {seed}: {before}°");
+            assert!(after < 0.3 * before, "seed {seed}: {before}° → {after}°");
+            // Only the scenario is scored (a frame or two lost differs between the runs).
+            assert!(
+                scored.abs_diff(scored_after) < 10,
+                "{scored} / {scored_after}"
+            );
+        }
     }
 
     #[test]
