@@ -1010,6 +1010,41 @@ mod tests {
     }
 
     #[test]
+    fn the_session_ticks_each_pose_of_the_glove_check_it_was_held_still_in() {
+        use bioglove_core::session::CheckPose;
+        for (limb, placement, misalignment) in [
+            (Limb::Right, Placement::Top, [[0.0; 3]; 2]),
+            (Limb::Left, Placement::Palm, random_misalignment(4, 10.0)),
+        ] {
+            let config = SimConfig {
+                limb,
+                placement,
+                misalignment_deg: misalignment,
+                ..SimConfig::default()
+            };
+            let check_after = |scenario: &Scenario| {
+                let sim = simulate(scenario, &config).unwrap();
+                let setup = EvaluationSetup::new("t", limb, placement);
+                let mut session = EvaluationSession::new(setup, 0).unwrap();
+                for_each_scored_pair(&sim, &config.profile, &mut session, |_, _| {
+                    Ok::<_, ()>(ControlFlow::Continue(()))
+                })
+                .unwrap();
+                session.glove_check()
+            };
+            let done = check_after(&Scenario::still_poses());
+            assert!(done.complete, "{limb:?} {placement:?}: {done:?}");
+            // Palm-down and still: that pose only.
+            let rest = check_after(&Scenario::by_name("rest").unwrap());
+            assert!(!rest.complete);
+            for p in rest.poses {
+                let expected = p.pose == CheckPose::PalmDown;
+                assert_eq!((p.hand, p.arm), (expected, expected), "{limb:?}: {p:?}");
+            }
+        }
+    }
+
+    #[test]
     fn mounting_calibration_removes_a_15_degree_misalignment() {
         let a = args(FilterConfig::default());
         let rows_of = |name: &str, condition, seed| {

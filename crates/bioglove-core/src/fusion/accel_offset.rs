@@ -139,6 +139,13 @@ impl AccelOffset {
         self.still_error_g
     }
 
+    /// Whether a still pose has been seen with gravity's reaction (what a still accelerometer
+    /// reads: up) in the direction bin of `up_sensor` (sensor axes): within about 20° of it for
+    /// an axis.
+    pub fn seen_up(&self, up_sensor: &Vector3<f64>) -> bool {
+        self.bins[bin_of(up_sensor)].is_some()
+    }
+
     /// Still poses seen, in distinct directions.
     pub fn directions(&self) -> usize {
         self.bins.iter().flatten().count()

@@ -837,6 +837,14 @@ impl ImuTracker {
         self.accel_offset.as_ref().map(AccelOffset::offset_g)
     }
 
+    /// Whether the offset estimate has a still pose with up along `up_sensor` (sensor axes,
+    /// [`AccelOffset::seen_up`]); false when it is not estimated.
+    pub fn accel_seen_up(&self, up_sensor: &Vector3<f64>) -> bool {
+        self.accel_offset
+            .as_ref()
+            .is_some_and(|a| a.seen_up(up_sensor))
+    }
+
     /// [`AccelOffset::still_strength_error_g`] of the estimate; `None` when it is not estimated.
     pub fn still_strength_error_g(&self) -> Option<f64> {
         self.accel_offset

@@ -80,14 +80,16 @@ use crate::wrist::{
     AnatomicalEstimator, AnatomicalOutput, AngleMethod, CalibrationPhase, FieldPair,
     GuidedMounting, GuidedProgress, HeadingSource, Mounting, MountingCalibration, MountingError,
     NeutralHeading, NeutralReference, RelativeHeadingGuard, Segments, ThesisOutput, WristAngles,
-    WristError, thesis_angles,
+    WristError, nominal_mount, thesis_angles,
 };
 
+mod glove_check;
 mod quality;
 mod record;
 mod setup;
 mod view;
 
+pub use glove_check::{CheckPose, GloveCheck, PoseSeen};
 use quality::QualityCounts;
 pub use quality::QualityMarks;
 
@@ -444,6 +446,25 @@ impl EvaluationSession {
             Some(c) => c.segments(hand, arm),
             None => self.mounting.segments(hand, arm),
         }
+    }
+
+    /// Which poses of the glove check each IMU has been seen still in (see [`GloveCheck`]).
+    pub fn glove_check(&self) -> GloveCheck {
+        let limb = self.setup.limb;
+        let seen = |imu: ImuId, pose: CheckPose| {
+            let up = self.vector_to_sensor(imu, &pose.up_in_segment(limb));
+            self.trackers[imu.index()].accel_seen_up(&up)
+        };
+        GloveCheck::from_seen(|pose| (seen(ImuId::Hand, pose), seen(ImuId::Arm, pose)))
+    }
+
+    /// A segment-axes vector in an IMU's sensor axes.
+    fn vector_to_sensor(&self, imu: ImuId, v: &Vector3<f64>) -> Vector3<f64> {
+        let mount = match &self.setup.mounting_calibration {
+            Some(c) => c.mount(imu),
+            None => nominal_mount(imu, self.setup.placement),
+        };
+        mount.inverse() * v
     }
 
     /// A sensor-axes vector of an IMU in its segment's axes.
