@@ -16,6 +16,7 @@ mod edge;
 mod evaluation_bridge;
 mod evaluation_dbs;
 mod evaluation_figures;
+mod evaluation_glove_check;
 mod evaluation_mounting;
 mod evaluation_outbox_owner;
 mod evaluation_page;

@@ -8,8 +8,8 @@ use bioglove_core::calibration::{
 use bioglove_core::protocol::{Decoder, DecoderStats, Event};
 use bioglove_core::rawlog::{LogDateTime, ParseLimits, RawLogReader};
 use bioglove_core::session::{
-    EvaluationSession, EvaluationSetup, LiveView, Maxima, Methodology, MountingProcedure, Pair,
-    PairMode, SessionStats, Targets, Warning,
+    EvaluationSession, EvaluationSetup, GloveCheck, LiveView, Maxima, Methodology,
+    MountingProcedure, Pair, PairMode, SessionStats, Targets, Warning,
 };
 use bioglove_core::wrist::{CalibrationPhase, HeadingSource, Mounting, Segments};
 use bioglove_core::{ImuId, Limb, Placement};
@@ -63,6 +63,8 @@ pub struct View {
     /// The measurement quality marks as they stand, in the detail page's words: the page shows
     /// them beside the angles and in the finish dialog, before the upload.
     pub quality: Shown,
+    /// Which poses of the glove check each IMU has been seen still in.
+    pub glove_check: GloveCheck,
 }
 
 /// The guided mounting calibration as the page shows it: the session's state (`state`:
@@ -522,6 +524,7 @@ impl Recorder {
             raw_log_bytes: self.session.raw_log().len(),
             mounting: self.session.mounting_procedure().map(mounting_view),
             quality: Shown::of(&Quality::from(self.session.quality())),
+            glove_check: self.session.glove_check(),
         }
     }
 

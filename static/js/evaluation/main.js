@@ -5,7 +5,7 @@ import init, * as wasm from '/pkg/glove_wasm.js';
 import * as outbox from '/static/js/outbox.js';
 import { BluetoothSource, SerialSource, BridgeSource, VirtualSource } from './sources.js';
 import { uploadEvaluation, refreshSession, Refused, SignedOut, OtherUser } from './upload.js';
-import { renderMeasures, renderQuality, Chart, HandView } from './views.js';
+import { renderMeasures, renderQuality, renderGloveCheck, Chart, HandView } from './views.js';
 
 const root = document.getElementById('evaluation');
 const USER = root.dataset.user;
@@ -205,6 +205,7 @@ function draw(frameStart = performance.now()) {
   const view = JSON.parse(current.ev.view());
   renderMeasures(view);
   renderQuality($('live-quality'), view.quality);
+  renderGloveCheck($('glove-check'), view.glove_check);
   const now = performance.now();
   chart.push((Date.now() - current.entry.started_unix_ms) / 1000, view);
   chart.showRate(view.live.rigidity.mode === 'live');

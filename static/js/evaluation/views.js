@@ -41,6 +41,26 @@ export function renderMeasures(view) {
   }
 }
 
+/** Ticks the glove check's poses each sensor was seen still in (`view.glove_check`). */
+export function renderGloveCheck(root, check) {
+  const key = JSON.stringify(check);
+  if (root.dataset.shown === key) { return; }
+  root.dataset.shown = key;
+  for (const p of check.poses) {
+    const row = root.querySelector(`tr[data-pose="${p.pose}"]`);
+    if (!row) { continue; }
+    for (const imu of ['hand', 'arm']) {
+      const cell = row.querySelector(`td[data-imu="${imu}"]`);
+      cell.textContent = p[imu] ? '✓ seen' : 'not yet';
+      cell.className = p[imu] ? 'seen' : '';
+    }
+  }
+  const done = check.poses.filter((p) => p.hand && p.arm).length;
+  root.querySelector('[role=status]').textContent = check.complete
+    ? 'Done: both sensors were seen still in all six poses.'
+    : done + ' of 6 poses done for both sensors.';
+}
+
 /**
  * Fills a quality-marks table (`root` holds a `.doubt-summary` and a `tbody`) with the module's
  * marks (glove-wasm `View.quality`: the detail page's lines), only when they changed.

@@ -11,6 +11,7 @@ use crate::web::state::AppState;
 use askama::Template;
 use axum::extract::State;
 use axum::response::Response;
+use bioglove_core::session::CheckPose;
 
 /// The evaluation page.
 #[derive(Template)]
@@ -32,6 +33,8 @@ pub struct NewEvaluationPage {
     pub fields: Vec<(&'static str, String, &'static str)>,
     /// How long a sign-in lasts, hours (the page says so when it has ended).
     pub session_max_hours: i64,
+    /// The glove check's poses: (the module's name, label).
+    pub check_poses: Vec<(&'static str, String)>,
 }
 
 #[derive(Clone, Copy)]
@@ -94,5 +97,9 @@ pub async fn page(
             })
             .collect(),
         session_max_hours: state.settings.session_max_hours,
+        check_poses: CheckPose::ALL
+            .into_iter()
+            .map(|p| (p.name(), p.to_string()))
+            .collect(),
     }))
 }

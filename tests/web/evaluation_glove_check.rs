@@ -1,0 +1,124 @@
+//! The glove check on the evaluation page, in headless Chromium with the real WebAssembly module:
+//! a fake `navigator.bluetooth` glove replays the simulator's six still poses
+//! (`Scenario::still_poses`); the panel ticks each pose for both sensors as they are held, and
+//! says when all six are done.
+
+use crate::chrome::{Browser, assert_accessible, shot, sign_in_at};
+use crate::common::*;
+use crate::evaluation_page::{
+    FAKE_BLE, ble_ids, ble_notifications, click_button, js, open_page, start, wait_for,
+};
+use bioglove_sim::{Scenario, SimConfig, simulate};
+use serde_json::json;
+
+/// The panel's cells: `[pose, hand cell, forearm cell]` per row.
+async fn cells(c: &fantoccini::Client) -> Vec<[String; 3]> {
+    let rows = js(
+        c,
+        "return Array.from(document.querySelectorAll('#glove-check tbody tr')).map((tr) => \
+         [tr.dataset.pose, tr.querySelector('[data-imu=hand]').textContent, \
+          tr.querySelector('[data-imu=arm]').textContent])",
+    )
+    .await;
+    serde_json::from_value(rows).expect("rows of three texts")
+}
+
+async fn status(c: &fantoccini::Client) -> String {
+    js(
+        c,
+        "return document.getElementById('glove-check-status').textContent",
+    )
+    .await
+    .as_str()
+    .unwrap_or_default()
+    .to_owned()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_page_ticks_the_glove_check_pose_by_pose() {
+    let app = TestApp::spawn(Engine::Sqlite).await.unwrap();
+    let _f = Fixture::seed(&app.db).await;
+    let Some(browser) = Browser::start().await else {
+        app.finish().await;
+        return;
+    };
+    let c = browser.client.clone();
+    let sim = simulate(
+        &Scenario::still_poses(),
+        &SimConfig {
+            seed: 2,
+            ..SimConfig::default()
+        },
+    )
+    .unwrap();
+    let (notes, ids) = (ble_notifications(&sim), ble_ids());
+
+    sign_in_at(&c, &app.base, "a1").await;
+    open_page(&c).await;
+    start(&c, "CHK-001", "right").await;
+    let before = cells(&c).await;
+    assert_eq!(before.len(), 6);
+    assert!(
+        before
+            .iter()
+            .all(|[_, h, a]| h == "not yet" && a == "not yet"),
+        "{before:?}"
+    );
+    c.execute(
+        FAKE_BLE,
+        vec![json!(notes), json!(1e9), json!(1e9), json!(ids)],
+    )
+    .await
+    .unwrap();
+    click_button(&c, "Connect glove").await;
+
+    // The first pose (thumb up, held from 0 s) is ticked long before the arm hangs (from 10.5 s).
+    let ticked = |pose: &str| {
+        format!(
+            "return document.querySelector('#glove-check tr[data-pose={pose}] [data-imu=arm]')\
+             .textContent === '✓ seen'"
+        )
+    };
+    assert!(
+        wait_for(&c, &ticked("thumb_up"), 10).await,
+        "{:?}",
+        cells(&c).await
+    );
+    let early = cells(&c).await;
+    let row = |rows: &[[String; 3]], pose: &str| rows.iter().find(|r| r[0] == pose).cloned();
+    assert_eq!(
+        row(&early, "fingers_down").unwrap()[1..],
+        ["not yet".to_owned(), "not yet".to_owned()]
+    );
+    assert!(
+        status(&c)
+            .await
+            .ends_with("of 6 poses done for both sensors.")
+    );
+
+    assert!(
+        wait_for(
+            &c,
+            "return document.getElementById('glove-check-status').textContent.startsWith('Done')",
+            40
+        )
+        .await,
+        "{:?} / {}",
+        cells(&c).await,
+        status(&c).await
+    );
+    let done = cells(&c).await;
+    assert!(
+        done.iter().all(|[_, h, a]| h == "✓ seen" && a == "✓ seen"),
+        "{done:?}"
+    );
+    js(
+        &c,
+        "document.getElementById('glove-check').scrollIntoView(); return true",
+    )
+    .await;
+    shot(&c, "glove-check-done").await;
+    assert_accessible(&c, "the evaluation page with the glove check done").await;
+    browser.close().await;
+    app.finish().await;
+}
