@@ -2,10 +2,11 @@
 
 use approx::assert_relative_eq;
 use bioglove_core::euler::TaitBryan;
+use bioglove_core::fusion::StrapdownSplit;
 use bioglove_core::wrist::model::{self, ArmPosture};
 use bioglove_core::wrist::{
-    AnatomicalEstimator, HeadingSource, Mounting, Segments, ThesisInputs, WristAngles,
-    thesis_angles, thesis_angles_from_euler, wrap_deg,
+    AnatomicalEstimator, ForearmFilter, HeadingSource, Mounting, Segments, ThesisInputs,
+    WristAngles, thesis_angles, thesis_angles_from_euler, wrap_deg,
 };
 use bioglove_core::{ImuId, Limb, Placement};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
@@ -253,6 +254,63 @@ fn a_vertical_forearms_held_heading_ignores_the_magnetometers_corrections() {
         earth.held_heading_deg().unwrap() + 20.0,
         epsilon = 1e-9
     );
+}
+
+#[test]
+fn a_tilt_error_where_the_heading_was_taken_goes_once_the_filter_settles() {
+    // The forearm rises thumb-up into vertical at heading 30° while its filter's tilt is 2° off
+    // about the horizontal along that heading (left after a fast turn); at vertical the filter
+    // settles. The heading held from the last pose under 75° was off by 2° × tan 74° ≈ 7°.
+    let limb = Limb::Right;
+    let truth = |elevation: f64| {
+        model::segments(
+            limb,
+            ArmPosture::new(30.0, elevation),
+            WristAngles::new(0.0, 0.0, 0.0),
+        )
+    };
+    let along = Vector3::new(deg(30.0).cos(), deg(30.0).sin(), 0.0);
+    let error = UnitQuaternion::from_scaled_axis(along * deg(2.0));
+    let pronation_at_vertical = |with_split: bool| {
+        let mut est = AnatomicalEstimator::new(limb);
+        let mut last = f64::NAN;
+        for (elevation, settled) in [
+            (0.0, false),
+            (30.0, false),
+            (60.0, false),
+            (74.0, false),
+            (82.0, false),
+            (90.0, true),
+        ] {
+            let t = truth(elevation);
+            let correction = if settled {
+                UnitQuaternion::identity()
+            } else {
+                error
+            };
+            let seen = Segments {
+                hand: correction * t.hand,
+                arm: correction * t.arm,
+            };
+            let filter = ForearmFilter {
+                heading_offset_rad: Some(0.0),
+                split: with_split.then_some(StrapdownSplit {
+                    correction,
+                    strapdown: t.arm,
+                }),
+            };
+            last = est
+                .estimate_with_filter(&seen, filter)
+                .unwrap()
+                .angles
+                .pronation_supination_deg;
+        }
+        last
+    };
+    let held_as_taken = pronation_at_vertical(false);
+    assert!(held_as_taken.abs() > 4.0, "{held_as_taken}°");
+    let taken_again = pronation_at_vertical(true);
+    assert!(taken_again.abs() < 0.01, "{taken_again}°");
 }
 
 #[test]

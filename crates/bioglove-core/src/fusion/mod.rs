@@ -139,11 +139,34 @@ pub trait OrientationFilter: Send {
         None
     }
 
+    /// For a filter whose magnetometer-free estimate is a gyroscope strapdown turned by an
+    /// inclination correction the accelerometer builds up (VQF), those two parts; `None` for the
+    /// others.
+    fn strapdown_split(&self) -> Option<StrapdownSplit> {
+        None
+    }
+
     /// Says that the current field is the room's (the tracker's gate has seen the other IMU find
     /// the same strength and dip): a filter that keeps its own field reference and refuses
     /// readings far from it takes this field as its reference from the next reading on, instead
     /// of refusing it until its own tests accept it. Filters without such a reference ignore it.
     fn accept_new_field(&mut self) {}
+}
+
+/// A magnetometer-free estimate as `correction ⊗ strapdown` (VQF's `accQuat ⊗ gyrQuat`), NWU.
+///
+/// The strapdown carries only what the gyroscope measured since the filter started; the
+/// correction is what the accelerometer has taken off its drift. A tilt error the filter still
+/// has (after a fast turn it takes a few τ_acc to go) sits in the correction, so the correction
+/// of a later, settled moment applied to an earlier strapdown gives that earlier orientation as
+/// well as the filter knows it then.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StrapdownSplit {
+    /// The inclination correction: a rotation of the magnetometer-free earth frame.
+    pub correction: UnitQuaternion<f64>,
+    /// The gyroscope's strapdown integration, bias taken off, sensor → the frame the correction
+    /// turns.
+    pub strapdown: UnitQuaternion<f64>,
 }
 
 /// Which filter, with its gains. Serialisable so a session can record what it used.

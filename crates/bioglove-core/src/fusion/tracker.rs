@@ -787,6 +787,12 @@ impl ImuTracker {
         self.filter.heading_offset_rad()
     }
 
+    /// The filter's strapdown and inclination correction
+    /// ([`super::OrientationFilter::strapdown_split`]).
+    pub fn strapdown_split(&self) -> Option<super::StrapdownSplit> {
+        self.filter.strapdown_split()
+    }
+
     /// Magnetometer readings rejected so far (each gave an IMU-only update).
     pub fn mag_rejections(&self) -> u64 {
         self.gate.rejections()

@@ -79,8 +79,8 @@
 //! At a constant rate (BROAD) the coefficients are computed once, for that rate, exactly as in
 //! the reference.
 
-use super::{OrientationFilter, dps_to_rad_s, usable};
-use crate::accuracy::enu_to_nwu;
+use super::{OrientationFilter, StrapdownSplit, dps_to_rad_s, usable};
+use crate::accuracy::{enu_to_nwu, nwu_to_enu};
 use crate::euler::tait_bryan_zyx;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -574,6 +574,22 @@ impl OrientationFilter for Vqf {
     fn heading_offset_rad(&self) -> Option<f64> {
         // quat_9d = Rz(δ) ⊗ quat_6d in ENU, and the same rotation in NWU (both about z).
         self.initialised.then(|| self.filter.state().delta)
+    }
+
+    fn strapdown_split(&self) -> Option<StrapdownSplit> {
+        if !self.initialised {
+            return None;
+        }
+        let unit = |q: &vqf_rs::Quaternion| {
+            UnitQuaternion::new_normalize(Quaternion::new(q.0, q.1, q.2, q.3))
+        };
+        let s = self.filter.state();
+        // quat_6d = acc ⊗ gyr in ENU; in NWU T⁻¹ ⊗ acc ⊗ gyr = (T⁻¹ ⊗ acc ⊗ T) ⊗ (T⁻¹ ⊗ gyr).
+        let to_enu = nwu_to_enu(&UnitQuaternion::identity());
+        Some(StrapdownSplit {
+            correction: enu_to_nwu(&unit(&s.acc_quat)) * to_enu,
+            strapdown: enu_to_nwu(&unit(&s.gyr_quat)),
+        })
     }
 
     fn accept_new_field(&mut self) {

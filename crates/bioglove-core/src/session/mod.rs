@@ -67,7 +67,7 @@ use std::fmt;
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::euler::tait_bryan_zyx;
-use crate::fusion::{FilterConfig, ImuTracker};
+use crate::fusion::{FilterConfig, ImuTracker, StrapdownSplit};
 use crate::profile::{DeviceProfile, Limb, Placement, UnknownName};
 use crate::protocol::Event;
 use crate::rawlog::{
@@ -77,7 +77,7 @@ use crate::rawlog::{
 use crate::rigidity::RigidityMeter;
 use crate::sample::{ImuId, ImuSample};
 use crate::wrist::{
-    AnatomicalEstimator, AnatomicalOutput, AngleMethod, CalibrationPhase, FieldPair,
+    AnatomicalEstimator, AnatomicalOutput, AngleMethod, CalibrationPhase, FieldPair, ForearmFilter,
     GuidedMounting, GuidedProgress, HeadingSource, Mounting, MountingCalibration, MountingError,
     NeutralHeading, NeutralReference, RelativeHeadingGuard, Segments, ThesisOutput, WristAngles,
     WristError, nominal_mount, thesis_angles,
@@ -546,7 +546,21 @@ impl EvaluationSession {
             self.arm_restarts_seen = arm_restarts;
             self.anatomical.forearm_filter_restarted(arm_offset);
         }
-        let Ok(anatomical) = self.anatomical.estimate_with_offset(&segments, arm_offset) else {
+        // The filter's later tilt is right for the held pose only with the forearm's
+        // accelerometer offset known in every direction (`wrist::anatomical`).
+        let forearm_checked = self.glove_check().poses.iter().all(|p| p.arm);
+        let split = arm_tracker
+            .strapdown_split()
+            .filter(|_| forearm_checked)
+            .map(|s| StrapdownSplit {
+                correction: s.correction,
+                strapdown: self.segments(&hand.orientation, &s.strapdown).arm,
+            });
+        let arm_filter = ForearmFilter {
+            heading_offset_rad: arm_offset,
+            split,
+        };
+        let Ok(anatomical) = self.anatomical.estimate_with_filter(&segments, arm_filter) else {
             // A non-finite orientation cannot come out of the filters; skip the pair if it does.
             return;
         };

@@ -30,6 +30,11 @@
 //!   turn of the forearm, and does not read as pronation; the gyroscope's residual bias about the
 //!   vertical does. `bench sim --seeds 6`, rows over the targets: ideal 309 → 295,
 //!   `disturbance_at_start` 241 → 227, `inhomogeneous_field` 231 → 217, the others 4 to 14 fewer.
+//! - The heading held from the last pose under the threshold carries the filter's tilt error
+//!   there, multiplied by tan e. Where the filter gives its strapdown and inclination correction
+//!   ([`AnatomicalEstimator::estimate_with_filter`]; the session does after the forearm's glove
+//!   check), the heading is taken again from that pose under the filter's latest correction, so
+//!   a tilt error the filter settles afterwards leaves the held heading too.
 //! - [`AnatomicalEstimator::capture_neutral`] is a one-pose sensor-to-segment calibration: taken
 //!   with the forearm thumb-up and the wrist straight, it zeroes the forearm's twist (removing a
 //!   band turned on the forearm) and makes the current hand-in-forearm rotation the zero of
@@ -40,6 +45,7 @@ use serde::{Deserialize, Serialize};
 
 use super::model::{VERTICAL_RAD, forearm_reference_rad};
 use super::{Segments, WristAngles, WristError, limb_sign, rot_y, twist_about_y, wrap_deg};
+use crate::fusion::StrapdownSplit;
 use crate::profile::Limb;
 
 /// Settings of the anatomical estimator.
@@ -106,6 +112,20 @@ impl AnatomicalOutput {
     }
 }
 
+/// What the forearm's filter tells beside its orientation, for the heading held with the forearm
+/// near vertical ([`AnatomicalEstimator::estimate_with_filter`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ForearmFilter {
+    /// The filter's heading offset (VQF's δ: its estimate is a magnetometer-free one turned
+    /// about the vertical by it), radians.
+    pub heading_offset_rad: Option<f64>,
+    /// Its magnetometer-free estimate split as `correction ⊗ strapdown`, the strapdown in the
+    /// forearm segment's axes (`strapdown ⊗ mount⁻¹`); give it only where the filter's settled
+    /// tilt is as good in one pose as in another (see
+    /// [`AnatomicalEstimator::estimate_with_filter`]).
+    pub split: Option<StrapdownSplit>,
+}
+
 /// The default (anatomical) wrist-angle estimator for one limb. It keeps the optional captured
 /// neutral and the last valid forearm heading.
 #[derive(Debug, Clone, PartialEq)]
@@ -118,6 +138,9 @@ pub struct AnatomicalEstimator {
     /// (see [`AnatomicalEstimator::estimate_with_offset`]).
     held_heading_rad: Option<f64>,
     held_is_assumed: bool,
+    /// The forearm segment's strapdown at the pose the held heading was taken from, when the
+    /// filter gave one: the heading is taken again from it under the filter's latest correction.
+    held_strapdown: Option<UnitQuaternion<f64>>,
     /// The forearm filter's heading offset of the latest pair, radians (0 when none is given).
     arm_heading_offset_rad: f64,
 }
@@ -134,6 +157,7 @@ impl AnatomicalEstimator {
             neutral: None,
             held_heading_rad: None,
             held_is_assumed: false,
+            held_strapdown: None,
             arm_heading_offset_rad: 0.0,
         }
     }
@@ -170,6 +194,7 @@ impl AnatomicalEstimator {
         self.held_heading_rad =
             Some(neutral.heading_deg.to_radians() - self.arm_heading_offset_rad);
         self.held_is_assumed = false;
+        self.held_strapdown = None;
         self.neutral = Some(neutral);
     }
 
@@ -187,6 +212,7 @@ impl AnatomicalEstimator {
             *h += self.arm_heading_offset_rad - new;
         }
         self.arm_heading_offset_rad = new;
+        self.held_strapdown = None;
     }
 
     /// The heading currently held for a near-vertical forearm (earth frame, as of the latest
@@ -243,8 +269,40 @@ impl AnatomicalEstimator {
         segments: &Segments,
         arm_heading_offset_rad: Option<f64>,
     ) -> Result<AnatomicalOutput, WristError> {
+        self.estimate_with_filter(
+            segments,
+            ForearmFilter {
+                heading_offset_rad: arm_heading_offset_rad,
+                split: None,
+            },
+        )
+    }
+
+    /// [`AnatomicalEstimator::estimate_with_offset`] knowing also the forearm filter's
+    /// strapdown and inclination correction.
+    ///
+    /// The heading held for a near-vertical forearm is its axis's at the last pose below the
+    /// threshold, where an error of the filter's tilt about the horizontal is multiplied by
+    /// tan e (3.7 at 75°) into the heading, and from there into pronation. A fast turn just
+    /// before leaves such an error (the glove's loop period varies by a few percent and the
+    /// gyro's steps are integrated over the nominal one; 2° after the mounting calibration's palm
+    /// step), which the accelerometer takes off over a few τ_acc. With the split, the held
+    /// heading is taken again at every pair from that pose's strapdown under the filter's latest
+    /// correction: that pose as well as the filter knows it now. The correction of a later pose
+    /// is only right for the earlier one where the settled tilt does not depend on the pose, that
+    /// is once the accelerometer's offset is known in every direction (the session gives the
+    /// split after the forearm's glove check): with an offset seen only along some directions the
+    /// new pose's own residue moved the heading instead (`bench sim --seeds 6`, after the
+    /// mounting calibration: 249 → 259 rows over without the check, 148 → 150 with it, worst
+    /// static 6.3° → 4.4°; ideal with the check 168 → 160).
+    pub fn estimate_with_filter(
+        &mut self,
+        segments: &Segments,
+        arm_filter: ForearmFilter,
+    ) -> Result<AnatomicalOutput, WristError> {
         check_finite(segments)?;
-        let offset = arm_heading_offset_rad
+        let offset = arm_filter
+            .heading_offset_rad
             .filter(|d| d.is_finite())
             .unwrap_or(0.0);
         self.arm_heading_offset_rad = offset;
@@ -270,10 +328,19 @@ impl AnatomicalEstimator {
             let h = y.y.atan2(y.x);
             self.held_heading_rad = Some(h - offset);
             self.held_is_assumed = false;
+            self.held_strapdown = arm_filter.split.map(|s| s.strapdown);
             (h, HeadingSource::ForearmAxis)
-        } else if let Some(h) = self.held_heading_rad {
+        } else if let Some(mut held) = self.held_heading_rad {
+            if let (Some(then), Some(now)) = (self.held_strapdown, arm_filter.split) {
+                // The held pose's axis in the magnetometer-free frame, as the filter knows it now.
+                let axis = now.correction * then * Vector3::y();
+                if axis.x.hypot(axis.y) > MIN_HORIZONTAL {
+                    held = axis.y.atan2(axis.x);
+                    self.held_heading_rad = Some(held);
+                }
+            }
             (
-                h + offset,
+                held + offset,
                 if self.held_is_assumed {
                     HeadingSource::Assumed
                 } else {
@@ -285,6 +352,7 @@ impl AnatomicalEstimator {
             let h = heading_of_untwisted(s, &arm);
             self.held_heading_rad = Some(h - offset);
             self.held_is_assumed = true;
+            self.held_strapdown = None;
             (h, HeadingSource::Assumed)
         };
         let elevation = elevation_along(&y, heading);

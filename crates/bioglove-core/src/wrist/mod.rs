@@ -94,7 +94,8 @@ use crate::profile::{Limb, Placement};
 use crate::sample::ImuId;
 
 pub use anatomical::{
-    AnatomicalConfig, AnatomicalEstimator, AnatomicalOutput, HeadingSource, NeutralReference,
+    AnatomicalConfig, AnatomicalEstimator, AnatomicalOutput, ForearmFilter, HeadingSource,
+    NeutralReference,
 };
 pub use constraint::{FieldPair, GuardOutput, NeutralHeading, RelativeHeadingGuard};
 pub use mounting::{
