@@ -7,8 +7,10 @@
 //! stays horizontal never shows the part along the forearm, which tilts it by as much in the
 //! plane of flexion or deviation. Six still poses before the measurements show every direction
 //! (`bioglove bench sim --seeds 6 --still-poses`: rows over the targets in ideal conditions
-//! 287 → 168 of 594, after the mounting calibration 249 → 148). The check only reports what the
+//! 287 → 160 of 594, after the mounting calibration 249 → 150). The check only reports what the
 //! estimate has seen; any still moment of the session counts, before or during the evaluation.
+//! Once the forearm's part is complete, the anatomical method also trusts the filter's later
+//! tilt for the pose a vertical forearm's heading was taken from (`wrist::anatomical`).
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
