@@ -12,11 +12,8 @@
 
 use crate::chrome::{Browser, shot, sign_in_at};
 use crate::common::*;
-use crate::evaluation_page::{
-    FAKE_BLE, ble_ids, ble_notifications, click_button, js, open_page, scenario, start, wait_for,
-};
+use crate::evaluation_page::{connect_fake_glove, js, open_page, scenario, start, wait_for};
 use bioglove_sim::{SimConfig, simulate};
-use serde_json::json;
 use std::io::Write as _;
 use std::time::Instant;
 
@@ -86,19 +83,12 @@ async fn evaluation_figures() {
         },
     )
     .unwrap();
-    let (notes, ids) = (ble_notifications(&sim), ble_ids());
 
     sign_in_at(&c, &app.base, "a1").await;
     open_page(&c).await;
     start(&c, "FIG-001", "right").await;
     // No dropout: the whole replay at the glove's pace.
-    c.execute(
-        FAKE_BLE,
-        vec![json!(notes), json!(1e9), json!(1e9), json!(ids)],
-    )
-    .await
-    .unwrap();
-    click_button(&c, "Connect glove").await;
+    connect_fake_glove(&c, &sim).await;
     assert!(wait_for(&c, "return window.fakeGlove.delivered > 50", 10).await);
     // The display's frame interval, as Chromium paces animation frames here.
     let frame_ms = c

@@ -5,11 +5,8 @@
 
 use crate::chrome::{Browser, assert_accessible, shot, sign_in_at};
 use crate::common::*;
-use crate::evaluation_page::{
-    FAKE_BLE, ble_ids, ble_notifications, click_button, js, open_page, start, wait_for,
-};
+use crate::evaluation_page::{connect_fake_glove, js, open_page, start, wait_for};
 use bioglove_sim::{Scenario, SimConfig, simulate};
-use serde_json::json;
 
 /// The panel's cells: `[pose, hand cell, forearm cell]` per row.
 async fn cells(c: &fantoccini::Client) -> Vec<[String; 3]> {
@@ -51,7 +48,6 @@ async fn the_page_ticks_the_glove_check_pose_by_pose() {
         },
     )
     .unwrap();
-    let (notes, ids) = (ble_notifications(&sim), ble_ids());
 
     sign_in_at(&c, &app.base, "a1").await;
     open_page(&c).await;
@@ -64,13 +60,7 @@ async fn the_page_ticks_the_glove_check_pose_by_pose() {
             .all(|[_, h, a]| h == "not yet" && a == "not yet"),
         "{before:?}"
     );
-    c.execute(
-        FAKE_BLE,
-        vec![json!(notes), json!(1e9), json!(1e9), json!(ids)],
-    )
-    .await
-    .unwrap();
-    click_button(&c, "Connect glove").await;
+    connect_fake_glove(&c, &sim).await;
 
     // The first pose (thumb up, held from 0 s) is ticked long before the arm hangs (from 10.5 s).
     let ticked = |pose: &str| {

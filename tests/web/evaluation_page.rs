@@ -228,6 +228,23 @@ pub fn ble_notifications(sim: &bioglove_sim::Simulation) -> Vec<Value> {
         .collect()
 }
 
+/// Installs the fake Bluetooth glove replaying all of `sim` at the glove's pace (no dropout) and
+/// presses "Connect glove".
+pub async fn connect_fake_glove(c: &Client, sim: &bioglove_sim::Simulation) {
+    c.execute(
+        FAKE_BLE,
+        vec![
+            json!(ble_notifications(sim)),
+            json!(1e9),
+            json!(1e9),
+            json!(ble_ids()),
+        ],
+    )
+    .await
+    .unwrap();
+    click_button(c, "Connect glove").await;
+}
+
 /// The glove's service and characteristic UUIDs, as the fake Bluetooth glove takes them.
 pub fn ble_ids() -> String {
     json!({
