@@ -77,16 +77,16 @@ impl<'r> sqlx::FromRow<'r, AnyRow> for Evaluation {
     }
 }
 
-/// The quality columns (migrations 0009 and 0010), for `SELECT e.…`.
+/// The quality columns (migrations 0009 to 0011), for `SELECT e.…`.
 pub(crate) const QUALITY_COLUMNS: &str = "e.quality_field_rejected_share, \
     e.quality_relative_heading_held_share, e.quality_frames_dropped, \
     e.quality_frames_dropped_share, e.quality_mounting_calibrated, e.quality_heading_held_share, \
     e.quality_angle_uncertainty_deg, e.quality_relative_heading_unconfirmed_share, \
-    e.quality_accelerometer_offset_share";
+    e.quality_accelerometer_offset_share, e.quality_glove_checked";
 
 /// The marks of a row with [`QUALITY_COLUMNS`]; `None` when it has none (they are written
 /// together, so the uncertainty stands for the set; only the unconfirmed and accelerometer
-/// shares, which older clients do not send, can be NULL alone).
+/// shares and the glove check, which older clients do not send, can be NULL alone).
 pub(crate) fn quality_from_row(r: &AnyRow) -> Result<Option<Quality>, sqlx::Error> {
     if r.try_get::<Option<f64>, _>("quality_angle_uncertainty_deg")?
         .is_none()
@@ -105,6 +105,9 @@ pub(crate) fn quality_from_row(r: &AnyRow) -> Result<Option<Quality>, sqlx::Erro
         mounting_calibrated: flag(r, "quality_mounting_calibrated")?,
         heading_held_share: r.try_get("quality_heading_held_share")?,
         angle_uncertainty_deg: r.try_get("quality_angle_uncertainty_deg")?,
+        glove_checked: r
+            .try_get::<Option<i64>, _>("quality_glove_checked")?
+            .map(|v| v != 0),
     }))
 }
 

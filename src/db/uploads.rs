@@ -65,9 +65,10 @@ pub async fn insert(
          algorithm, client_version, date_time, quality_field_rejected_share, \
          quality_relative_heading_held_share, quality_frames_dropped, quality_frames_dropped_share, \
          quality_mounting_calibrated, quality_heading_held_share, quality_angle_uncertainty_deg, \
-         quality_relative_heading_unconfirmed_share, quality_accelerometer_offset_share) \
+         quality_relative_heading_unconfirmed_share, quality_accelerometer_offset_share, \
+         quality_glove_checked) \
          SELECT $1, u.id, u.institution_id, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, 0, $14, $15, \
-         $16, $17, $18, $19, $20, $21, $22, $23, $24, $25, $26, $27, $28 FROM users u WHERE u.id = $2 AND u.institution_id IS NOT NULL RETURNING id",
+         $16, $17, $18, $19, $20, $21, $22, $23, $24, $25, $26, $27, $28, $29 FROM users u WHERE u.id = $2 AND u.institution_id IS NOT NULL RETURNING id",
     )
     .bind(&u.uuid)
     .bind(user_id)
@@ -98,7 +99,8 @@ pub async fn insert(
             .bind(Some(m.heading_held_share))
             .bind(Some(m.angle_uncertainty_deg))
             .bind(m.relative_heading_unconfirmed_share)
-            .bind(m.accelerometer_offset_share),
+            .bind(m.accelerometer_offset_share)
+            .bind(m.glove_checked.map(i64::from)),
         None => q
             .bind(None::<f64>)
             .bind(None::<f64>)
@@ -108,7 +110,8 @@ pub async fn insert(
             .bind(None::<f64>)
             .bind(None::<f64>)
             .bind(None::<f64>)
-            .bind(None::<f64>),
+            .bind(None::<f64>)
+            .bind(None::<i64>),
     };
     let row: Result<Option<(i64,)>, sqlx::Error> = match tx.as_mut() {
         Some(tx) => q.fetch_optional(&mut **tx).await,

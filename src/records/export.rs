@@ -81,9 +81,10 @@ mod tests {
     #[test]
     fn every_measure_column_names_its_unit() {
         let c = columns();
-        assert_eq!(c.len(), 5 + Measure::COUNT + 8 + 9);
+        assert_eq!(c.len(), 5 + Measure::COUNT + 8 + 10);
         assert!(c.contains(&"quality_angle_uncertainty_deg".to_owned()));
         assert!(c.contains(&"quality_accelerometer_offset_share".to_owned()));
+        assert!(c.contains(&"quality_glove_checked".to_owned()));
         assert!(c.contains(&"max_flexion_deg".to_owned()));
         assert!(c.contains(&"max_rigidity_improvement_percent".to_owned()));
     }

@@ -8,7 +8,7 @@ pub use bioglove_wire::marks::{Shown, shown};
 
 /// The quality columns of the CSV exports, in order, each with what it holds (the research
 /// archive's data dictionary). All are empty for an evaluation recorded without marks.
-pub const CSV_COLUMNS: [(&str, &str); 9] = [
+pub const CSV_COLUMNS: [(&str, &str); 10] = [
     (
         "quality_angle_uncertainty_deg",
         "estimated uncertainty (1 SD) of the wrist angles, degrees",
@@ -44,6 +44,12 @@ pub const CSV_COLUMNS: [(&str, &str); 9] = [
         "share 0-1 of the poses recorded while a still IMU read gravity more than 5 % off 1 g \
          (the glove switched on tilted); empty when the client did not record it",
     ),
+    (
+        "quality_glove_checked",
+        "yes when both sensors had been seen still in all six poses of the glove check (the \
+         accelerometer offset estimated in every direction), else no; empty when the client did \
+         not record it",
+    ),
 ];
 
 /// Writes the [`CSV_COLUMNS`] cells of `q` (empty cells without marks).
@@ -58,7 +64,12 @@ pub fn csv_cells(csv: &mut Csv, q: Option<&Quality>) {
                 .number(Some(q.heading_held_share), 4)
                 .int(Some(i64::try_from(q.frames_dropped).unwrap_or(i64::MAX)))
                 .number(Some(q.frames_dropped_share), 4)
-                .number(q.accelerometer_offset_share, 4);
+                .number(q.accelerometer_offset_share, 4)
+                .text(match q.glove_checked {
+                    Some(true) => "yes",
+                    Some(false) => "no",
+                    None => "",
+                });
         }
         None => {
             for _ in CSV_COLUMNS {
@@ -84,6 +95,7 @@ mod tests {
             mounting_calibrated: false,
             heading_held_share: 0.125,
             angle_uncertainty_deg: 7.25,
+            glove_checked: Some(false),
         }
     }
 
@@ -97,6 +109,7 @@ mod tests {
             Some(&Quality {
                 relative_heading_unconfirmed_share: None,
                 accelerometer_offset_share: None,
+                glove_checked: None,
                 ..disturbed()
             }),
         );
@@ -107,9 +120,9 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(
             lines[0],
-            "7.25,no,0.3000,0.0500,0.2500,0.1250,0,0.0000,0.5000"
+            "7.25,no,0.3000,0.0500,0.2500,0.1250,0,0.0000,0.5000,no"
         );
-        assert_eq!(lines[1], "7.25,no,0.3000,0.0500,,0.1250,0,0.0000,");
+        assert_eq!(lines[1], "7.25,no,0.3000,0.0500,,0.1250,0,0.0000,,");
         assert_eq!(lines[2], ",".repeat(CSV_COLUMNS.len() - 1));
     }
 }

@@ -65,6 +65,16 @@ async fn the_openapi_document_matches_the_router() {
         );
         assert!(!required.contains(&serde_json::json!(newer)), "{quality}");
     }
+    // So is the glove check, a flag.
+    let flag = &quality["properties"]["glove_checked"]["type"];
+    assert!(
+        *flag == "boolean"
+            || flag
+                .as_array()
+                .is_some_and(|a| a.contains(&serde_json::json!("boolean"))),
+        "{quality}"
+    );
+    assert!(!required.contains(&serde_json::json!("glove_checked")));
     let upload = &doc["components"]["schemas"]["EvaluationUpload"];
     assert!(upload["properties"].get("quality").is_some(), "{upload}");
     assert!(

@@ -7,6 +7,16 @@ use crate::common::*;
 use crate::on_both_engines;
 use serde_json::{Value, json};
 
+/// The marks newer than the others, which older clients leave out, each with a value other than
+/// [`marks`]'s.
+fn newer() -> [(&'static str, Value); 3] {
+    [
+        ("relative_heading_unconfirmed_share", json!(0.0)),
+        ("accelerometer_offset_share", json!(0.0)),
+        ("glove_checked", json!(false)),
+    ]
+}
+
 /// Marks as the browser client sends them (values that do not round to short decimals, so a
 /// lossy store would show).
 pub fn marks() -> Value {
@@ -19,7 +29,8 @@ pub fn marks() -> Value {
         "frames_dropped_share": 0.0021,
         "mounting_calibrated": false,
         "heading_held_share": 0.0,
-        "angle_uncertainty_deg": 5.099_019_513_592_785
+        "angle_uncertainty_deg": 5.099_019_513_592_785,
+        "glove_checked": true
     })
 }
 
@@ -68,6 +79,18 @@ async fn quality_marks_are_stored_returned_and_part_of_the_retry(app: &TestApp) 
         1,
         "the accelerometer share in its column"
     );
+    assert_eq!(
+        count(
+            app,
+            &format!(
+                "SELECT COUNT(*) FROM evaluations WHERE client_uuid = '{uuid}' \
+                 AND quality_glove_checked = 1"
+            )
+        )
+        .await,
+        1,
+        "the glove check in its column"
+    );
     // The list has them too.
     let list = api.get("/api/v1/evaluations?patient=Q-1").await.json();
     assert_eq!(list["items"][0]["quality"], marks());
@@ -82,12 +105,9 @@ async fn quality_marks_are_stored_returned_and_part_of_the_retry(app: &TestApp) 
     api.json("POST", "/api/v1/evaluations", &other)
         .await
         .problem(409, "conflict");
-    for newer in [
-        "relative_heading_unconfirmed_share",
-        "accelerometer_offset_share",
-    ] {
+    for (newer, other_value) in newer() {
         let mut changed = up.clone();
-        changed["quality"][newer] = json!(0.0);
+        changed["quality"][newer] = other_value;
         api.json("POST", "/api/v1/evaluations", &changed)
             .await
             .problem(409, "conflict");
@@ -117,15 +137,12 @@ async fn quality_marks_are_stored_returned_and_part_of_the_retry(app: &TestApp) 
         .await
         .problem(409, "conflict");
 
-    // A client older than the unconfirmed and accelerometer shares sends the other marks
-    // without them: stored, and returned, without them (not recorded, not 0); its retry is the
-    // same evaluation, and adding a share on a retry is a conflict.
+    // A client older than the unconfirmed and accelerometer shares and the glove check sends
+    // the other marks without them: stored, and returned, without them (not recorded, not 0);
+    // its retry is the same evaluation, and adding one on a retry is a conflict.
     let mut older = upload("Q-3");
     older["quality"] = marks();
-    for newer in [
-        "relative_heading_unconfirmed_share",
-        "accelerometer_offset_share",
-    ] {
+    for (newer, _) in newer() {
         older["quality"].as_object_mut().unwrap().remove(newer);
     }
     let r = api.json("POST", "/api/v1/evaluations", &older).await;
@@ -142,12 +159,9 @@ async fn quality_marks_are_stored_returned_and_part_of_the_retry(app: &TestApp) 
         api.json("POST", "/api/v1/evaluations", &older).await.status,
         200
     );
-    for newer in [
-        "relative_heading_unconfirmed_share",
-        "accelerometer_offset_share",
-    ] {
+    for (newer, value) in newer() {
         let mut added = older.clone();
-        added["quality"][newer] = json!(0.0);
+        added["quality"][newer] = value;
         api.json("POST", "/api/v1/evaluations", &added)
             .await
             .problem(409, "conflict");
@@ -157,7 +171,7 @@ async fn quality_marks_are_stored_returned_and_part_of_the_retry(app: &TestApp) 
             app,
             "SELECT COUNT(*) FROM evaluations WHERE quality_angle_uncertainty_deg IS NOT NULL \
              AND quality_relative_heading_unconfirmed_share IS NULL \
-             AND quality_accelerometer_offset_share IS NULL"
+             AND quality_accelerometer_offset_share IS NULL AND quality_glove_checked IS NULL"
         )
         .await,
         1
@@ -240,6 +254,7 @@ async fn invalid_quality_marks_are_refused_and_store_nothing(app: &TestApp) {
             with("accelerometer_offset_share", json!(true)),
             "accelerometer_offset_share",
         ),
+        (with("glove_checked", json!(1)), "glove_checked"),
         (missing, "angle_uncertainty_deg"),
         (unknown, "unknown field `score`"),
         (not_object, "quality"),

@@ -450,7 +450,7 @@ pub async fn set_quality(db: &Db, id: i64, q: &bioglove_wire::Quality) {
          quality_frames_dropped_share = $4, quality_mounting_calibrated = $5, \
          quality_heading_held_share = $6, quality_angle_uncertainty_deg = $7, \
          quality_relative_heading_unconfirmed_share = $8, \
-         quality_accelerometer_offset_share = $9 WHERE id = $10",
+         quality_accelerometer_offset_share = $9, quality_glove_checked = $10 WHERE id = $11",
     )
     .bind(q.field_rejected_share)
     .bind(q.relative_heading_held_share)
@@ -461,6 +461,7 @@ pub async fn set_quality(db: &Db, id: i64, q: &bioglove_wire::Quality) {
     .bind(q.angle_uncertainty_deg)
     .bind(q.relative_heading_unconfirmed_share)
     .bind(q.accelerometer_offset_share)
+    .bind(q.glove_checked.map(i64::from))
     .bind(id)
     .execute(db.pool())
     .await
@@ -479,6 +480,7 @@ pub fn clean_quality(angle_uncertainty_deg: f64) -> bioglove_wire::Quality {
         mounting_calibrated: true,
         heading_held_share: 0.0,
         angle_uncertainty_deg,
+        glove_checked: Some(true),
     }
 }
 

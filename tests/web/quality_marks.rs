@@ -66,7 +66,7 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
         json!({
             "field_rejected_share": 0.34, "relative_heading_held_share": 0.1,
             "relative_heading_unconfirmed_share": 0.3, "accelerometer_offset_share": 0.4, "frames_dropped": 240, "frames_dropped_share": 0.06, "mounting_calibrated": false,
-            "heading_held_share": 0.0, "angle_uncertainty_deg": 6.2
+            "heading_held_share": 0.0, "angle_uncertainty_deg": 6.2, "glove_checked": false
         }),
     )
     .await;
@@ -89,6 +89,7 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
         for shown in [
             "<th scope=\"row\">Angle uncertainty (estimated, 1 SD)</th><td>± 6°</td><td></td>",
             "<th scope=\"row\">Mounting calibration</th><td>not done</td><td></td>",
+            "<th scope=\"row\">Glove check (six still poses)</th><td>not done</td><td></td>",
             "<tr class=\"doubt\"><th scope=\"row\">Magnetic field rejected</th><td>34 % of the time</td>",
             "</span> pronation and supination may have drifted</strong>",
             "<td>240 (6.0 %)</td>",
@@ -98,7 +99,7 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
             "</span> flexion and deviation may be far off</strong>",
             "<tr class=\"doubt\"><th scope=\"row\">Accelerometer offset (glove switched on tilted)</th><td>40 % of the poses</td>",
             "</span> all angles may be off by a few degrees</strong>",
-            "4 of 8 marks flagged: check before relying on the angles.",
+            "4 of 9 marks flagged: check before relying on the angles.",
         ] {
             assert!(q.contains(shown), "{path}: {shown:?} in {q}");
         }
@@ -122,6 +123,7 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
     let q = marks_section(&page.body);
     assert!(q.contains("(estimated, 1 SD)</th><td>± 1°</td>"), "{q}");
     assert!(q.contains("<th scope=\"row\">Mounting calibration</th><td>done</td>"));
+    assert!(q.contains("<th scope=\"row\">Glove check (six still poses)</th><td>done</td>"));
     assert!(q.contains("<td>2.0 % of the time</td>"), "{q}");
     assert!(
         q.contains(
@@ -131,12 +133,13 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
     );
     assert!(!q.contains("doubt"), "{q}");
 
-    // A client older than the unconfirmed and accelerometer shares: those marks say so,
-    // unflagged; the others show.
+    // A client older than the unconfirmed and accelerometer shares and the glove check: those
+    // marks say so, unflagged; the others show.
     let mut older = serde_json::to_value(clean_quality(1.4)).unwrap();
     for newer in [
         "relative_heading_unconfirmed_share",
         "accelerometer_offset_share",
+        "glove_checked",
     ] {
         older.as_object_mut().unwrap().remove(newer);
     }
@@ -149,6 +152,10 @@ async fn the_detail_page_and_the_report_show_the_marks(app: &TestApp) {
     );
     assert!(
         q.contains("<th scope=\"row\">Accelerometer offset (glove switched on tilted)</th><td>not recorded (older client)</td><td></td>"),
+        "{q}"
+    );
+    assert!(
+        q.contains("<th scope=\"row\">Glove check (six still poses)</th><td>not recorded (older client)</td><td></td>"),
         "{q}"
     );
     assert!(q.contains("(estimated, 1 SD)</th><td>± 1°</td>"), "{q}");
@@ -339,6 +346,7 @@ async fn the_exports_carry_the_quality_columns(app: &TestApp) {
             angle_uncertainty_deg: 5.099,
             relative_heading_unconfirmed_share: Some(0.125),
             accelerometer_offset_share: Some(0.0625),
+            glove_checked: Some(false),
             ..clean_quality(1.0)
         },
     )
@@ -353,6 +361,7 @@ async fn the_exports_carry_the_quality_columns(app: &TestApp) {
         ("quality_frames_dropped", "7"),
         ("quality_frames_dropped_share", "0.0035"),
         ("quality_accelerometer_offset_share", "0.0625"),
+        ("quality_glove_checked", "no"),
     ];
     let mut a1 = app.client();
     a1.sign_in("a1", PW).await;

@@ -103,7 +103,7 @@ async fn reports_state_what_the_clinician_needs(app: &TestApp) {
         "J Bone Joint Surg Am 1981",
         "href=\"/evaluations/",
         "<th scope=\"row\">Magnetic field rejected</th><td>30 % of the time</td>",
-        "3 of 8 marks flagged: check before relying on the angles.",
+        "3 of 9 marks flagged: check before relying on the angles.",
         "class=\"angle-chart\"",
     ] {
         assert!(

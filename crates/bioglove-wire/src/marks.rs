@@ -80,6 +80,15 @@ pub fn lines(q: &Quality) -> Vec<MarkLine> {
             doubt: None,
         },
         MarkLine {
+            label: "Glove check (six still poses)",
+            value: match q.glove_checked {
+                Some(true) => "done".into(),
+                Some(false) => "not done".into(),
+                None => "not recorded (older client)".into(),
+            },
+            doubt: None,
+        },
+        MarkLine {
             label: "Magnetic field rejected",
             value: format!("{} of the time", percent(q.field_rejected_share)),
             doubt: doubt(
@@ -171,6 +180,7 @@ mod tests {
             mounting_calibrated: true,
             heading_held_share: 0.0,
             angle_uncertainty_deg: 2.6,
+            glove_checked: Some(true),
         }
     }
 
@@ -188,6 +198,7 @@ mod tests {
             [
                 "Angle uncertainty (estimated, 1 SD): ± 3°",
                 "Mounting calibration: done",
+                "Glove check (six still poses): done",
                 "Magnetic field rejected: 12 % of the time",
                 "Hand–forearm heading from the wrist model: 0 % of the poses",
                 "Hand–forearm heading unconfirmed: 1.2 % of the poses",
@@ -206,12 +217,14 @@ mod tests {
             mounting_calibrated: false,
             heading_held_share: 0.3,
             angle_uncertainty_deg: 10.5,
+            glove_checked: Some(false),
         };
         let s = shown(Some(&bad)).unwrap();
         assert_eq!(s.doubts, 7, "every mark over its threshold");
         assert_eq!(s.lines[1].value, "not done");
+        assert_eq!(s.lines[2].value, "not done");
         assert_eq!(
-            s.lines[4].doubt,
+            s.lines[5].doubt,
             Some("flexion and deviation may be far off")
         );
         // At the thresholds themselves, no doubt yet.
@@ -230,13 +243,15 @@ mod tests {
         let old = Quality {
             relative_heading_unconfirmed_share: None,
             accelerometer_offset_share: None,
+            glove_checked: None,
             ..bad
         };
         let s = shown(Some(&old)).unwrap();
-        assert_eq!(s.lines[4].value, "not recorded (older client)");
-        assert_eq!(s.lines[6].value, "not recorded (older client)");
+        assert_eq!(s.lines[2].value, "not recorded (older client)");
+        assert_eq!(s.lines[5].value, "not recorded (older client)");
+        assert_eq!(s.lines[7].value, "not recorded (older client)");
         assert_eq!(
-            (s.lines[4].doubt, s.lines[6].doubt, s.doubts),
+            (s.lines[5].doubt, s.lines[7].doubt, s.doubts),
             (None, None, 5)
         );
         assert_eq!(shown(None), None);

@@ -45,6 +45,11 @@ pub struct Quality {
     pub heading_held_share: f64,
     /// Estimated uncertainty (one standard deviation) of the wrist angles, degrees, 0–180.
     pub angle_uncertainty_deg: f64,
+    /// Whether both IMUs had been seen still in all six poses of the glove check, so that the
+    /// accelerometer offset was estimated in every direction. Absent from clients older than this
+    /// mark: not recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub glove_checked: Option<bool>,
 }
 
 impl From<QualityMarks> for Quality {
@@ -62,6 +67,7 @@ impl From<QualityMarks> for Quality {
             // surgery beside equipment can pass 180°); beyond 180° it says no more, and the
             // upload must not be refused for it.
             angle_uncertainty_deg: q.angle_uncertainty_deg.min(MAX_UNCERTAINTY_DEG),
+            glove_checked: Some(q.glove_checked),
         }
     }
 }
@@ -139,6 +145,7 @@ mod tests {
             mounting_calibrated: false,
             heading_held_share: 0.0,
             angle_uncertainty_deg: 5.1,
+            glove_checked: Some(true),
         }
     }
 
@@ -209,15 +216,18 @@ mod tests {
         let mut json = serde_json::to_value(good()).unwrap();
         assert_eq!(json["relative_heading_unconfirmed_share"], 0.3);
         assert_eq!(json["accelerometer_offset_share"], 0.02);
+        assert_eq!(json["glove_checked"], true);
         for newer in [
             "relative_heading_unconfirmed_share",
             "accelerometer_offset_share",
+            "glove_checked",
         ] {
             json.as_object_mut().unwrap().remove(newer);
         }
         let old: Quality = serde_json::from_value(json.clone()).unwrap();
         assert_eq!(old.relative_heading_unconfirmed_share, None);
         assert_eq!(old.accelerometer_offset_share, None);
+        assert_eq!(old.glove_checked, None);
         assert!(failing(&old).is_empty());
         // Written back as it came, so a retry compares equal.
         assert_eq!(serde_json::to_value(old).unwrap(), json);

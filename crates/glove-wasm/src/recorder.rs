@@ -1047,10 +1047,14 @@ mod tests {
                 json["quality"]["relative_heading_unconfirmed_share"].as_f64(),
                 Some(core.relative_heading_unconfirmed_share)
             );
-            // So is the accelerometer share.
+            // So are the accelerometer share and the glove check.
             assert_eq!(
                 json["quality"]["accelerometer_offset_share"].as_f64(),
                 Some(core.accelerometer_offset_share)
+            );
+            assert_eq!(
+                json["quality"]["glove_checked"].as_bool(),
+                Some(core.glove_checked)
             );
             // The page shows those marks, in the detail page's words, before the upload.
             let shown = rec.view().quality;

@@ -824,7 +824,10 @@ impl EvaluationSession {
             frames_dropped: self.stats.dropped_frames,
             ..self.quality
         };
-        QualityMarks::from_counts(&counts, self.setup.mounting_calibration.is_some())
+        QualityMarks {
+            glove_checked: self.glove_check().complete,
+            ..QualityMarks::from_counts(&counts, self.setup.mounting_calibration.is_some())
+        }
     }
 
     /// Starts the guided mounting calibration at receive time `now_t_s` (the clock of the

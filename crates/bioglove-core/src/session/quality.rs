@@ -38,6 +38,12 @@ pub struct QualityMarks {
     /// Estimated uncertainty (one standard deviation) of the wrist angles, degrees; see
     /// [`angle_uncertainty_deg`].
     pub angle_uncertainty_deg: f64,
+    /// Whether both IMUs had been seen still in all six poses of the glove check
+    /// ([`super::GloveCheck`]): the accelerometer offset the glove's power-on calibration leaves
+    /// was estimated in every direction, not only in the postures measured. Absent in marks
+    /// recorded before it existed (read as false).
+    #[serde(default)]
+    pub glove_checked: bool,
 }
 
 /// The counts the marks are computed from.
@@ -147,6 +153,7 @@ impl QualityMarks {
             mounting_calibrated,
             heading_held_share: share(counts.heading_held_pairs, counts.pairs),
             angle_uncertainty_deg: angle_uncertainty_deg(counts, mounting_calibrated),
+            glove_checked: false,
         }
     }
 }
@@ -200,6 +207,7 @@ mod tests {
             "mounting_calibrated",
             "heading_held_share",
             "angle_uncertainty_deg",
+            "glove_checked",
         ] {
             assert!(json.get(key).is_some(), "{key} missing in {json}");
         }
