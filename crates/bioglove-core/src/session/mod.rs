@@ -824,10 +824,11 @@ impl EvaluationSession {
             frames_dropped: self.stats.dropped_frames,
             ..self.quality
         };
-        QualityMarks {
-            glove_checked: self.glove_check().complete,
-            ..QualityMarks::from_counts(&counts, self.setup.mounting_calibration.is_some())
-        }
+        QualityMarks::from_counts(
+            &counts,
+            self.setup.mounting_calibration.is_some(),
+            self.glove_check().complete,
+        )
     }
 
     /// Starts the guided mounting calibration at receive time `now_t_s` (the clock of the

@@ -72,7 +72,8 @@ pub(crate) struct QualityCounts {
 }
 
 /// Uncertainty of the wrist angles on an ideal, calibrated glove at 22 Hz, degrees (1σ): the
-/// order of the default method's overall RMSE on `bioglove bench sim`'s ideal condition.
+/// order of the default method's overall RMSE on `bioglove bench sim`'s ideal condition (with
+/// the glove check, `--still-poses`).
 pub const BASE_UNCERTAINTY_DEG: f64 = 1.0;
 /// Added (in quadrature) without a mounting calibration, degrees: a typical glove's IMUs sit a
 /// few degrees off their segments' axes, and the angles inherit that.
@@ -94,17 +95,35 @@ pub const UNCONFIRMED_RELATIVE_HEADING_DEG: f64 = 30.0;
 /// asin(0.05) ≈ 3°.
 pub const ACCELEROMETER_OFFSET_DEG: f64 = 3.0;
 
+/// Added (in quadrature) without the glove check ([`super::GloveCheck`]): the offset the glove's
+/// power-on calibration leaves in each accelerometer is then known only along the directions
+/// the evaluation turned that IMU to, and tilts it by up to a couple of degrees in the others.
+/// `bench sim --seeds 6` against `--still-poses`, away from the vertical forearm's scenarios:
+/// the RMS of the default method's overall RMSE is 2.28° without the check and 1.41° with it in
+/// ideal conditions (√(2.28² − 1.41²) ≈ 1.8°), 1.48° and 0.98° after the mounting calibration
+/// (1.1°); 1.5° lies between.
+pub const UNCHECKED_GLOVE_DEG: f64 = 1.5;
+
 /// An a-priori estimate of the angle uncertainty from the counts: the independent sources
-/// (base accuracy, an uncalibrated mounting, gyro drift over the longest rejected-field run, a
+/// (base accuracy, an uncalibrated mounting, no glove check, gyro drift over the longest rejected-field run, a
 /// held pronation heading weighted by its share, an unconfirmed relative heading weighted by its
 /// share, an accelerometer offset beyond the warning weighted by its share, and lost frames
 /// weighted by theirs) added in
 /// quadrature. It is a figure to compare evaluations by, not a measured error.
-pub(crate) fn angle_uncertainty_deg(counts: &QualityCounts, mounting_calibrated: bool) -> f64 {
+pub(crate) fn angle_uncertainty_deg(
+    counts: &QualityCounts,
+    mounting_calibrated: bool,
+    glove_checked: bool,
+) -> f64 {
     let mounting = if mounting_calibrated {
         0.0
     } else {
         UNCALIBRATED_MOUNTING_DEG
+    };
+    let unchecked = if glove_checked {
+        0.0
+    } else {
+        UNCHECKED_GLOVE_DEG
     };
     let drift = GYRO_DRIFT_DEG_PER_S * counts.longest_rejection_s;
     let held = HELD_HEADING_DEG * share(counts.heading_held_pairs, counts.pairs);
@@ -117,6 +136,7 @@ pub(crate) fn angle_uncertainty_deg(counts: &QualityCounts, mounting_calibrated:
     [
         BASE_UNCERTAINTY_DEG,
         mounting,
+        unchecked,
         drift,
         held,
         unconfirmed,
@@ -139,7 +159,11 @@ pub(crate) fn share(part: u64, whole: u64) -> f64 {
 }
 
 impl QualityMarks {
-    pub(crate) fn from_counts(counts: &QualityCounts, mounting_calibrated: bool) -> Self {
+    pub(crate) fn from_counts(
+        counts: &QualityCounts,
+        mounting_calibrated: bool,
+        glove_checked: bool,
+    ) -> Self {
         QualityMarks {
             field_rejected_share: share(counts.mag_rejected, counts.mag_readings),
             relative_heading_held_share: share(counts.guard_held_pairs, counts.pairs),
@@ -152,8 +176,12 @@ impl QualityMarks {
             ),
             mounting_calibrated,
             heading_held_share: share(counts.heading_held_pairs, counts.pairs),
-            angle_uncertainty_deg: angle_uncertainty_deg(counts, mounting_calibrated),
-            glove_checked: false,
+            angle_uncertainty_deg: angle_uncertainty_deg(
+                counts,
+                mounting_calibrated,
+                glove_checked,
+            ),
+            glove_checked,
         }
     }
 }
@@ -170,10 +198,15 @@ mod tests {
             pairs: 500,
             ..QualityCounts::default()
         };
-        let calibrated = QualityMarks::from_counts(&clean, true);
+        let calibrated = QualityMarks::from_counts(&clean, true, true);
         assert_eq!(calibrated.field_rejected_share, 0.0);
         assert!((calibrated.angle_uncertainty_deg - BASE_UNCERTAINTY_DEG).abs() < 1e-12);
-        let uncalibrated = QualityMarks::from_counts(&clean, false);
+        let uncalibrated = QualityMarks::from_counts(&clean, false, true);
+        // Without the glove check, the accelerometers' residue adds its share.
+        let unchecked = QualityMarks::from_counts(&clean, true, false);
+        assert!(!unchecked.glove_checked && calibrated.glove_checked);
+        let expected = (BASE_UNCERTAINTY_DEG.powi(2) + UNCHECKED_GLOVE_DEG.powi(2)).sqrt();
+        assert!((unchecked.angle_uncertainty_deg - expected).abs() < 1e-12);
         assert!(uncalibrated.angle_uncertainty_deg > 5.0);
         let disturbed = QualityCounts {
             mag_rejected: 250,
@@ -182,12 +215,12 @@ mod tests {
             frames_dropped: 10,
             ..clean
         };
-        let m = QualityMarks::from_counts(&disturbed, true);
+        let m = QualityMarks::from_counts(&disturbed, true, true);
         let tilted = QualityCounts {
             accel_offset_pairs: 250,
             ..clean
         };
-        let t = QualityMarks::from_counts(&tilted, true);
+        let t = QualityMarks::from_counts(&tilted, true, true);
         assert_eq!(t.accelerometer_offset_share, 0.5);
         assert!(t.angle_uncertainty_deg > calibrated.angle_uncertainty_deg + 0.5);
         assert_eq!(m.field_rejected_share, 0.25);
