@@ -450,29 +450,31 @@ impl EvaluationSession {
 
     /// Which poses of the glove check each IMU has been seen still in (see [`GloveCheck`]).
     pub fn glove_check(&self) -> GloveCheck {
-        let limb = self.setup.limb;
-        let seen = |imu: ImuId, pose: CheckPose| {
-            let up = self.vector_to_sensor(imu, &pose.up_in_segment(limb));
-            self.trackers[imu.index()].accel_seen_up(&up)
-        };
-        GloveCheck::from_seen(|pose| (seen(ImuId::Hand, pose), seen(ImuId::Arm, pose)))
+        GloveCheck::from_seen(|pose| {
+            (
+                self.seen_still_in(ImuId::Hand, pose),
+                self.seen_still_in(ImuId::Arm, pose),
+            )
+        })
     }
 
-    /// A segment-axes vector in an IMU's sensor axes.
-    fn vector_to_sensor(&self, imu: ImuId, v: &Vector3<f64>) -> Vector3<f64> {
-        let mount = match &self.setup.mounting_calibration {
+    /// Whether an IMU's accelerometer offset estimate holds a still moment in `pose`.
+    fn seen_still_in(&self, imu: ImuId, pose: CheckPose) -> bool {
+        let up = self.mount(imu).inverse() * pose.up_in_segment(self.setup.limb);
+        self.trackers[imu.index()].accel_seen_up(&up)
+    }
+
+    /// An IMU's mount in use: the mounting calibration's, else the nominal one.
+    fn mount(&self, imu: ImuId) -> UnitQuaternion<f64> {
+        match &self.setup.mounting_calibration {
             Some(c) => c.mount(imu),
             None => nominal_mount(imu, self.setup.placement),
-        };
-        mount.inverse() * v
+        }
     }
 
     /// A sensor-axes vector of an IMU in its segment's axes.
     fn vector_to_segment(&self, imu: ImuId, v: &Vector3<f64>) -> Vector3<f64> {
-        match &self.setup.mounting_calibration {
-            Some(c) => c.vector_to_segment(imu, v),
-            None => self.mounting.vector_to_segment(imu, v),
-        }
+        self.mount(imu) * v
     }
 
     fn process_pair(&mut self, hand: &ImuState, arm: &ImuState) {
@@ -548,7 +550,9 @@ impl EvaluationSession {
         }
         // The filter's later tilt is right for the held pose only with the forearm's
         // accelerometer offset known in every direction (`wrist::anatomical`).
-        let forearm_checked = self.glove_check().poses.iter().all(|p| p.arm);
+        let forearm_checked = CheckPose::ALL
+            .into_iter()
+            .all(|pose| self.seen_still_in(ImuId::Arm, pose));
         let split = arm_tracker
             .strapdown_split()
             .filter(|_| forearm_checked)
