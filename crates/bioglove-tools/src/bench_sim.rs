@@ -279,6 +279,10 @@ pub struct BenchSimArgs {
     /// poses), for comparison.
     #[arg(long)]
     pub no_accel_offset: bool,
+    /// Leave the magnetometer's hard-iron residue in the readings (none estimated from still
+    /// poses in many directions), for comparison.
+    #[arg(long)]
+    pub no_mag_residue: bool,
     /// Record the glove turned through six still poses before each scenario (before the mounting
     /// calibration in `misaligned_calibrated`), as a check of the glove before an evaluation
     /// would: the accelerometer offset estimate then sees every direction. Scored on the
@@ -555,6 +559,7 @@ pub fn run_one(
     setup.profile = config.profile;
     setup.filter = args.filter;
     setup.estimate_accel_offset = !args.no_accel_offset;
+    setup.estimate_mag_residue = !args.no_mag_residue;
     let mut session = EvaluationSession::new(setup, 0)
         .map_err(|e| anyhow::anyhow!("cannot start a session: {e}"))?;
     let mut errors = Errors::default();
@@ -906,6 +911,7 @@ mod tests {
             rate_hz: Timing::GLOVE.rate_hz,
             without: Vec::new(),
             no_accel_offset: false,
+            no_mag_residue: false,
             still_poses: false,
             disturbed_imu: ImuArg::Hand,
         }
@@ -1006,6 +1012,48 @@ mod tests {
                 scored.abs_diff(scored_after) < 10,
                 "{scored} / {scored_after}"
             );
+        }
+    }
+
+    #[test]
+    fn the_glove_check_shows_each_imus_hard_iron_residue_and_a_scenario_alone_does_not() {
+        // What `cal` left of each magnetometer's hard iron turns that IMU's heading by a few
+        // degrees; the check's six still poses show it, a palm-down minute does not. Measured,
+        // seed 2: hand (6.3, −20.3, 26.0) mG for (7.0, −21.0, 26.0), forearm (10.5, 7.7, −7.2)
+        // for (13.1, 7.2, −6.5).
+        let config = SimConfig::default();
+        let run = |scenario: &Scenario, seed| {
+            let config = SimConfig {
+                seed,
+                ..config.clone()
+            };
+            let sim = simulate(scenario, &config).unwrap();
+            let setup = EvaluationSetup::new("t", config.limb, config.placement);
+            let mut session = EvaluationSession::new(setup, 0).unwrap();
+            for_each_scored_pair(&sim, &config.profile, &mut session, |_, _| {
+                Ok::<_, ()>(ControlFlow::Continue(()))
+            })
+            .unwrap();
+            (sim, session)
+        };
+        for seed in [2, 3] {
+            let (sim, session) = run(&Scenario::still_poses(), seed);
+            for imu in [ImuId::Hand, ImuId::Arm] {
+                let e = &sim.sensor_errors[imu.index()];
+                let truth = config
+                    .profile
+                    .mag_axes
+                    .to_sensor_axes(e.hard_iron_mg - e.stored_hard_iron_mg);
+                let estimate = session.mag_residue_mg(imu).expect("the check's poses");
+                let (e, t) = (estimate.as_slice(), truth.as_slice());
+                assert!(truth.norm() > 8.0, "seed {seed} {imu:?}: {t:.1?}");
+                assert!(
+                    (estimate - truth).norm() < 0.25 * truth.norm(),
+                    "seed {seed} {imu:?}: {e:.1?} mG for {t:.1?}"
+                );
+            }
+            let (_, rest) = run(&Scenario::by_name("rest").unwrap(), seed);
+            assert_eq!(rest.mag_residue_mg(ImuId::Arm), None);
         }
     }
 

@@ -62,12 +62,23 @@ pub const POWER_ON_NOISE_G: f64 = 0.005;
 pub const MAX_OFFSET_G: f64 = 0.1;
 
 /// Direction bins of the still means: the 26 directions of a cube's faces, edges and corners.
-const BINS: usize = 26;
+pub(super) const BINS: usize = 26;
+
+/// The raw means of one still window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StillMean {
+    /// Accelerometer, g, sensor axes (no estimate taken off).
+    pub accel_g: Vector3<f64>,
+    /// Magnetometer, mG, sensor axes; `None` when a sample of the window had none.
+    pub mag_mg: Option<Vector3<f64>>,
+}
 
 /// The offset estimate of one IMU; see the module docs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AccelOffset {
     window: Vec<Vector3<f64>>,
+    /// The window's magnetometer readings, when each sample brought a finite one.
+    mag_window: Vec<Vector3<f64>>,
     window_s: f64,
     bins: [Option<Vector3<f64>>; BINS],
     offset: Vector3<f64>,
@@ -80,6 +91,7 @@ impl Default for AccelOffset {
     fn default() -> Self {
         AccelOffset {
             window: Vec::new(),
+            mag_window: Vec::new(),
             window_s: 0.0,
             bins: [None; BINS],
             offset: Vector3::zeros(),
@@ -90,7 +102,7 @@ impl Default for AccelOffset {
 }
 
 /// The bin of a direction: the nearest of the 26 cube directions.
-fn bin_of(v: &Vector3<f64>) -> usize {
+pub(super) fn bin_of(v: &Vector3<f64>) -> usize {
     let mut best = (0, f64::NEG_INFINITY);
     let mut k = 0;
     for i in -1i32..=1 {
@@ -160,6 +172,20 @@ impl AccelOffset {
         dt_s: f64,
         lost_before: u32,
     ) {
+        self.push_with_mag(accel_g, gyro_dps, None, dt_s, lost_before);
+    }
+
+    /// [`AccelOffset::push`] with the sample's magnetometer reading (mG, sensor axes): a still
+    /// window that the estimate took returns its raw means, the magnetometer's when every
+    /// sample of it brought a finite reading.
+    pub fn push_with_mag(
+        &mut self,
+        accel_g: &Vector3<f64>,
+        gyro_dps: &Vector3<f64>,
+        mag_mg: Option<&Vector3<f64>>,
+        dt_s: f64,
+        lost_before: u32,
+    ) -> Option<StillMean> {
         let usable = accel_g.iter().all(|x| x.is_finite())
             && gyro_dps.iter().all(|x| x.is_finite())
             && gyro_dps.norm() <= STILL_RATE_DPS
@@ -167,18 +193,22 @@ impl AccelOffset {
             && dt_s > 0.0;
         if !usable || lost_before > 0 {
             self.window.clear();
+            self.mag_window.clear();
             self.window_s = 0.0;
             if !usable {
-                return;
+                return None;
             }
         }
         self.window.push(*accel_g);
+        if let Some(m) = mag_mg.filter(|m| m.iter().all(|x| x.is_finite())) {
+            self.mag_window.push(*m);
+        }
         // The first sample's step lies before the window.
         if self.window.len() > 1 {
             self.window_s += dt_s;
         }
         if self.window_s < STILL_S {
-            return;
+            return None;
         }
         let mean = self.window.iter().sum::<Vector3<f64>>() / self.window.len() as f64;
         let spread = self
@@ -186,21 +216,31 @@ impl AccelOffset {
             .iter()
             .map(|a| (a - mean).norm())
             .fold(0.0, f64::max);
+        let mag_mg = (self.mag_window.len() == self.window.len())
+            .then(|| self.mag_window.iter().sum::<Vector3<f64>>() / self.mag_window.len() as f64);
         self.window.clear();
+        self.mag_window.clear();
         self.window_s = 0.0;
         if spread > STILL_SPREAD_G {
-            return;
+            return None;
         }
-        if (mean.norm() - 1.0).abs() <= MAX_OFFSET_G {
-            self.bins[bin_of(&mean)] = Some(mean);
-            let (offset, scale) = self.fit();
-            let finite = offset.iter().chain(scale.iter()).all(|x| x.is_finite());
-            if finite && offset.norm() <= MAX_OFFSET_G {
-                self.offset = offset;
-                self.scale = scale;
-            }
+        if (mean.norm() - 1.0).abs() > MAX_OFFSET_G {
+            // Not an offset of this kind: the glove was switched on far from level.
+            self.still_error_g = Some(self.correct(&mean).norm() - 1.0);
+            return None;
+        }
+        self.bins[bin_of(&mean)] = Some(mean);
+        let (offset, scale) = self.fit();
+        let finite = offset.iter().chain(scale.iter()).all(|x| x.is_finite());
+        if finite && offset.norm() <= MAX_OFFSET_G {
+            self.offset = offset;
+            self.scale = scale;
         }
         self.still_error_g = Some(self.correct(&mean).norm() - 1.0);
+        Some(StillMean {
+            accel_g: mean,
+            mag_mg,
+        })
     }
 
     /// Gauss–Newton on `Σ (|(I − E)(m − b)| − 1)² / σ² + Σ (p / σ_p)²` over the bins and the

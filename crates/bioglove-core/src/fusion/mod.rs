@@ -90,6 +90,7 @@ pub mod accel_offset;
 pub mod clock;
 pub mod init;
 mod madgwick;
+pub mod mag_residue;
 mod mahony;
 mod tracker;
 pub mod vqf;

@@ -4,6 +4,7 @@
 
 use super::accel_offset::AccelOffset;
 use super::clock::SampleClock;
+use super::mag_residue::MagResidue;
 use super::{FilterConfig, OrientationFilter, dps_to_rad_s};
 use crate::profile::DeviceProfile;
 use crate::sample::ImuSample;
@@ -518,6 +519,8 @@ pub struct ImuTracker {
     field_heading_6d_rad: Option<f64>,
     clock: SampleClock,
     accel_offset: Option<AccelOffset>,
+    /// The magnetometer's hard-iron residue, from the accelerometer estimate's still windows.
+    mag_residue: Option<MagResidue>,
     lost_frames: u32,
     last_step_s: f64,
     dt_fallbacks: u64,
@@ -552,6 +555,7 @@ impl ImuTracker {
             field_heading_6d_rad: None,
             clock: SampleClock::new(profile.fallback_dt_s),
             accel_offset: Some(AccelOffset::new()),
+            mag_residue: Some(MagResidue::new()),
             lost_frames: 0,
             last_step_s: profile.fallback_dt_s,
             dt_fallbacks: 0,
@@ -597,10 +601,20 @@ impl ImuTracker {
     ) -> UnitQuaternion<f64> {
         let lost_before = self.lost_frames;
         let (dt, long_gap) = self.next_dt(s.t_s);
+        let raw_mag = self.profile.mag_axes.to_sensor_axes(s.mag_mg);
         let corrected;
         let s = match &mut self.accel_offset {
             Some(estimate) => {
-                estimate.push(&s.accel_g, &s.gyro_dps, dt, lost_before);
+                let still = estimate.push_with_mag(
+                    &s.accel_g,
+                    &s.gyro_dps,
+                    Some(&raw_mag),
+                    dt,
+                    lost_before,
+                );
+                if let (Some(mean), Some(residue)) = (still, &mut self.mag_residue) {
+                    residue.push_still(&mean, estimate);
+                }
                 corrected = ImuSample {
                     accel_g: estimate.correct(&s.accel_g),
                     ..*s
@@ -609,7 +623,11 @@ impl ImuTracker {
             }
             None => s,
         };
-        let mag = self.profile.mag_axes.to_sensor_axes(s.mag_mg);
+        // From here on "raw" means the reading before the gate, with the residue taken off.
+        let mag = match &self.mag_residue {
+            Some(residue) => residue.correct(&raw_mag),
+            None => raw_mag,
+        };
         let raw_mag = mag;
         let step_deg = (dps_to_rad_s(s.gyro_dps) * dt).norm().to_degrees();
         let step_deg = if step_deg.is_finite() {
@@ -837,6 +855,29 @@ impl ImuTracker {
         }
     }
 
+    /// Whether the magnetometer's hard-iron residue is estimated from still poses and taken off
+    /// the readings ([`super::mag_residue`]; it needs the accelerometer offset's still windows);
+    /// on by default. Turning it off forgets the estimate.
+    pub fn set_mag_residue_estimation(&mut self, on: bool) {
+        if on != self.mag_residue.is_some() {
+            self.mag_residue = on.then(MagResidue::new);
+        }
+    }
+
+    /// Stops the hard-iron residue estimation; the estimate so far stays in use
+    /// ([`MagResidue::freeze`]).
+    pub fn freeze_mag_residue(&mut self) {
+        if let Some(residue) = &mut self.mag_residue {
+            residue.freeze();
+        }
+    }
+
+    /// The hard-iron residue taken off the magnetometer's readings, mG (sensor axes); `None`
+    /// before an estimate or when it is not estimated.
+    pub fn mag_residue_mg(&self) -> Option<Vector3<f64>> {
+        self.mag_residue.as_ref().and_then(MagResidue::estimate_mg)
+    }
+
     /// The accelerometer offset taken off the readings, g (sensor axes); `None` when it is not
     /// estimated.
     pub fn accel_offset_g(&self) -> Option<Vector3<f64>> {
@@ -859,11 +900,12 @@ impl ImuTracker {
     }
 
     /// Starts over: the next sample initialises the filter; counters, the magnetometer
-    /// reference and the accelerometer offset are cleared.
+    /// reference, the accelerometer offset and the magnetometer residue are cleared.
     pub fn reset(&mut self) {
-        let estimates = self.accel_offset.is_some();
+        let (offset, residue) = (self.accel_offset.is_some(), self.mag_residue.is_some());
         *self = ImuTracker::new(self.config, self.profile);
-        self.set_accel_offset_estimation(estimates);
+        self.set_accel_offset_estimation(offset);
+        self.set_mag_residue_estimation(residue);
     }
 }
 

@@ -306,6 +306,7 @@ impl EvaluationSession {
         let tracker = || {
             let mut t = ImuTracker::new(setup.filter, setup.profile);
             t.set_accel_offset_estimation(setup.estimate_accel_offset);
+            t.set_mag_residue_estimation(setup.estimate_mag_residue);
             t
         };
         Ok(EvaluationSession {
@@ -808,6 +809,12 @@ impl EvaluationSession {
         !self.heading_guard.is_started() || self.heading_guard.is_confirmed()
     }
 
+    /// The magnetometer's hard-iron residue taken off the IMU's readings, mG (sensor axes);
+    /// `None` before still poses in enough directions showed it ([`crate::fusion::mag_residue`]).
+    pub fn mag_residue_mg(&self, imu: ImuId) -> Option<nalgebra::Vector3<f64>> {
+        self.trackers[imu.index()].mag_residue_mg()
+    }
+
     /// How far the IMU's latest still gravity was from 1 g after the offset estimate, g, when
     /// beyond [`GRAVITY_WARNING_G`] ([`Warning::AccelerometerOffset`]).
     fn accel_offset_beyond_warning_g(&self, imu: ImuId) -> Option<f64> {
@@ -851,6 +858,11 @@ impl EvaluationSession {
             .log_writer
             .mark(t_s, marks::MOUNTING_CALIBRATION_START, &mut self.log);
         self.last_t_s = Some(t_s);
+        // The neutral pose measures the field's bias through today's magnetometer correction:
+        // it must not move after it.
+        for tracker in &mut self.trackers {
+            tracker.freeze_mag_residue();
+        }
         let guided = GuidedMounting::new(self.setup.placement, t_s);
         self.mounting_procedure = Some(MountingProcedure::Running(guided.progress(t_s)));
         self.guided_mounting = Some(guided);

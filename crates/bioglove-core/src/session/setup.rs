@@ -124,6 +124,11 @@ pub struct EvaluationSetup {
     /// ([`crate::fusion::accel_offset`]); off only to compare with the readings as sent.
     #[serde(default = "on")]
     pub estimate_accel_offset: bool,
+    /// Whether each IMU's magnetometer hard-iron residue is estimated from still poses in many
+    /// directions ([`crate::fusion::mag_residue`]; needs the accelerometer offset's); off only
+    /// to compare.
+    #[serde(default = "on")]
+    pub estimate_mag_residue: bool,
 }
 
 fn on() -> bool {
@@ -143,6 +148,7 @@ impl EvaluationSetup {
             profile: DeviceProfile::GLOVE,
             mounting_calibration: None,
             estimate_accel_offset: true,
+            estimate_mag_residue: true,
         }
     }
 }
