@@ -10,7 +10,9 @@
 //! 287 → 160 of 594, after the mounting calibration 249 → 150). The check only reports what the
 //! estimate has seen; any still moment of the session counts, before or during the evaluation.
 //! Once the forearm's part is complete, the anatomical method also trusts the filter's later
-//! tilt for the pose a vertical forearm's heading was taken from (`wrist::anatomical`).
+//! tilt for the pose a vertical forearm's heading was taken from (`wrist::anatomical`). The same
+//! poses show each magnetometer's hard-iron residue ([`crate::fusion::mag_residue`]; with it
+//! 160 → 79 and 150 → 123), which a mounting calibration started afterwards no longer changes.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};

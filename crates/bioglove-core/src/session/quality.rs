@@ -97,12 +97,14 @@ pub const ACCELEROMETER_OFFSET_DEG: f64 = 3.0;
 
 /// Added (in quadrature) without the glove check ([`super::GloveCheck`]): the offset the glove's
 /// power-on calibration leaves in each accelerometer is then known only along the directions
-/// the evaluation turned that IMU to, and tilts it by up to a couple of degrees in the others.
+/// the evaluation turned that IMU to, and tilts it by up to a couple of degrees in the others;
+/// the hard iron `cal` left in each magnetometer is not known at all
+/// ([`crate::fusion::mag_residue`]) and turns its heading by a few degrees.
 /// `bench sim --seeds 6` against `--still-poses`, away from the vertical forearm's scenarios:
-/// the RMS of the default method's overall RMSE is 2.28° without the check and 1.41° with it in
-/// ideal conditions (√(2.28² − 1.41²) ≈ 1.8°), 1.48° and 0.98° after the mounting calibration
-/// (1.1°); 1.5° lies between.
-pub const UNCHECKED_GLOVE_DEG: f64 = 1.5;
+/// the RMS of the default method's overall RMSE is 2.28° without the check and 0.80° with it in
+/// ideal conditions (√(2.28² − 0.80²) ≈ 2.1°), 1.48° and 0.88° after the mounting calibration
+/// (1.2°); 1.7° lies between.
+pub const UNCHECKED_GLOVE_DEG: f64 = 1.7;
 
 /// An a-priori estimate of the angle uncertainty from the counts: the independent sources
 /// (base accuracy, an uncalibrated mounting, no glove check, gyro drift over the longest rejected-field run, a
