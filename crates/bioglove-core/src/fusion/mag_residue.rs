@@ -14,7 +14,7 @@
 //! So each still mean m with "up" u (the accelerometer's reading with its own estimate taken off,
 //! [`super::accel_offset`]) gives two equations, `|m − h| = B` and `(m − h)·u = V`, and poses in
 //! several directions give h; its heading is not needed, so the gyroscopes' drift between the
-//! poses does not enter. Still means are binned by the direction of up ([`BINS`] cube
+//! poses does not enter. Still means are binned by the direction of up (26 cube
 //! directions, the latest in each), and the least-squares fit (h with a Gaussian prior
 //! [`PRIOR_MG`], B and V free) is taken only when
 //! - its poses see every component of h: the fit's standard deviation of h in every direction is

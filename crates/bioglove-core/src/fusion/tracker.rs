@@ -1,6 +1,7 @@
 //! One IMU's orientation from its stream of samples: axis mapping, the step from receive times
 //! ([`SampleClock`]), the accelerometer offset left by the glove's calibration
-//! ([`AccelOffset`]), magnetometer plausibility gate, then the filter.
+//! ([`AccelOffset`]), the magnetometer's hard-iron residue from the same still poses
+//! ([`MagResidue`]), magnetometer plausibility gate, then the filter.
 
 use super::accel_offset::AccelOffset;
 use super::clock::SampleClock;
@@ -473,7 +474,9 @@ impl MagGate {
 /// Orientation tracker for one IMU: feed it that IMU's samples in arrival order.
 ///
 /// - The magnetometer is mapped from the firmware's axes to the sensor axes with the profile's
-///   [`crate::MagAxisMapping`], then passed through the full test of a [`MagGate`]
+///   [`crate::MagAxisMapping`], loses the hard-iron residue found so far ([`MagResidue`], fed
+///   with the still windows of the accelerometer offset estimate), then passes the full test of
+///   a [`MagGate`]
 ///   ([`MagGate::check_in_context`]: norm, dip, heading innovation); a rejected reading means an
 ///   IMU-only update for that sample (the heading comes from the gyro meanwhile), and is counted.
 ///   The gravity direction for the dip is the accelerometer's when it reads within
