@@ -1,7 +1,7 @@
 //! The glove check on the evaluation page, in headless Chromium with the real WebAssembly module:
 //! a fake `navigator.bluetooth` glove replays the simulator's six still poses
 //! (`Scenario::still_poses`); the panel ticks each pose for both sensors as they are held, and
-//! says when all six are done.
+//! says when all six are done and whether they corrected both compasses.
 
 use crate::chrome::{Browser, assert_accessible, shot, sign_in_at};
 use crate::common::*;
@@ -101,6 +101,18 @@ async fn the_page_ticks_the_glove_check_pose_by_pose() {
     assert!(
         done.iter().all(|[_, h, a]| h == "✓ seen" && a == "✓ seen"),
         "{done:?}"
+    );
+    // The poses, in the simulator's clean field, showed both magnetometers' hard iron.
+    assert!(
+        wait_for(
+            &c,
+            "return document.getElementById('glove-check-status').textContent\
+             .endsWith('Compass corrected for both.')",
+            10
+        )
+        .await,
+        "{}",
+        status(&c).await
     );
     js(
         &c,

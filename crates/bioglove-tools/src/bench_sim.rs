@@ -1017,6 +1017,7 @@ mod tests {
 
     #[test]
     fn the_glove_check_shows_each_imus_hard_iron_residue_and_a_scenario_alone_does_not() {
+        use bioglove_core::protocol::{Ack, Event};
         // What `cal` left of each magnetometer's hard iron turns that IMU's heading by a few
         // degrees; the check's six still poses show it, a palm-down minute does not. Measured,
         // seed 2: hand (6.3, −20.3, 26.0) mG for (7.0, −21.0, 26.0), forearm (10.5, 7.7, −7.2)
@@ -1055,6 +1056,22 @@ mod tests {
             let (_, rest) = run(&Scenario::by_name("rest").unwrap(), seed);
             assert_eq!(rest.mag_residue_mg(ImuId::Arm), None);
         }
+        // A `cal` afterwards stores new biases: `ACK2` ends the hand's estimate, `ACK3` the
+        // forearm's, and a replay of the raw log does the same where they came.
+        let (_, mut session) = run(&Scenario::still_poses(), 2);
+        session.push_event(&Event::Ack(Ack::Ack2));
+        assert_eq!(session.mag_residue_mg(ImuId::Hand), None);
+        assert!(session.mag_residue_mg(ImuId::Arm).is_some());
+        let replayed = |session: &EvaluationSession| {
+            let setup = EvaluationSetup::new("t", config.limb, config.placement);
+            let mut again = EvaluationSession::new(setup, 0).unwrap();
+            again.replay_raw_log(session.raw_log()).unwrap();
+            [ImuId::Hand, ImuId::Arm].map(|imu| again.mag_residue_mg(imu).is_some())
+        };
+        assert_eq!(replayed(&session), [false, true]);
+        session.push_event(&Event::Ack(Ack::Ack3));
+        assert_eq!(session.mag_residue_mg(ImuId::Arm), None);
+        assert_eq!(replayed(&session), [false, false]);
     }
 
     #[test]
@@ -1082,9 +1099,12 @@ mod tests {
             };
             let done = check_after(&Scenario::still_poses());
             assert!(done.complete, "{limb:?} {placement:?}: {done:?}");
-            // Palm-down and still: that pose only.
+            let compass = done.compass_corrected;
+            assert!(compass.hand && compass.arm, "{limb:?}: {done:?}");
+            // Palm-down and still: that pose only, and no compass.
             let rest = check_after(&Scenario::by_name("rest").unwrap());
             assert!(!rest.complete);
+            assert_eq!(rest.compass_corrected, Default::default());
             for p in rest.poses {
                 let expected = p.pose == CheckPose::PalmDown;
                 assert_eq!((p.hand, p.arm), (expected, expected), "{limb:?}: {p:?}");

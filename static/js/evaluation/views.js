@@ -56,8 +56,16 @@ export function renderGloveCheck(root, check) {
     }
   }
   const done = check.poses.filter((p) => p.hand && p.arm).length;
+  const uncorrected = [['hand', 'hand'], ['arm', 'forearm']]
+    .filter(([imu]) => !check.compass_corrected[imu])
+    .map(([, name]) => name);
+  const compass = uncorrected.length === 0
+    ? ' Compass corrected for both.'
+    : ' Compass not corrected for the ' + uncorrected.join(' and ') + ' sensor'
+      + (uncorrected.length > 1 ? 's' : '')
+      + ': the field changed from pose to pose (metal nearby?) or the mounting calibration came first; repeat the poses away from metal.';
   root.querySelector('[role=status]').textContent = check.complete
-    ? 'Done: both sensors were seen still in all six poses.'
+    ? 'Done: both sensors were seen still in all six poses.' + compass
     : done + ' of 6 poses done for both sensors.';
 }
 

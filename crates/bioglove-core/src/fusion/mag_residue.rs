@@ -98,6 +98,15 @@ impl MagResidue {
         self.frozen = true;
     }
 
+    /// Forgets the estimate and the poses behind it: the glove's `cal` changed the bias it
+    /// subtracts. A frozen estimation stays frozen.
+    pub fn forget(&mut self) {
+        *self = MagResidue {
+            frozen: self.frozen,
+            ..MagResidue::default()
+        };
+    }
+
     /// Whether [`MagResidue::freeze`] stopped it.
     pub fn is_frozen(&self) -> bool {
         self.frozen
@@ -292,6 +301,20 @@ mod tests {
             Vector3::new(10.0, 5.0, -5.0),
         );
         assert_eq!(est.estimate_mg(), None);
+    }
+
+    #[test]
+    fn a_forgotten_estimate_starts_over_from_new_poses() {
+        let (mut est, mut accel) = (MagResidue::new(), AccelOffset::new());
+        let before = Vector3::new(12.0, -8.0, 15.0);
+        hold(&mut est, &mut accel, &check_poses(), |_| earth(), before);
+        est.forget();
+        assert_eq!(est.estimate_mg(), None);
+        // What `cal` stored anew leaves another residue; the old poses do not pull it back.
+        let after = Vector3::new(-4.0, 9.0, -11.0);
+        hold(&mut est, &mut accel, &check_poses(), |_| earth(), after);
+        let h = est.estimate_mg().expect("six poses again");
+        assert!((h - after).norm() < 0.5, "{h} for {after}");
     }
 
     #[test]

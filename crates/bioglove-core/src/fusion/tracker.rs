@@ -875,6 +875,14 @@ impl ImuTracker {
         }
     }
 
+    /// Forgets the hard-iron residue estimate ([`MagResidue::forget`]): the glove's `cal` has
+    /// stored a new bias for this IMU's magnetometer.
+    pub fn forget_mag_residue(&mut self) {
+        if let Some(residue) = &mut self.mag_residue {
+            residue.forget();
+        }
+    }
+
     /// The hard-iron residue taken off the magnetometer's readings, mG (sensor axes); `None`
     /// before an estimate or when it is not estimated.
     pub fn mag_residue_mg(&self) -> Option<Vector3<f64>> {

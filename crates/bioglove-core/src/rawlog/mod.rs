@@ -111,6 +111,10 @@ pub mod marks {
     pub const MOUNTING_CALIBRATION_START: &str = "mounting_calibration_start";
     /// The guided mounting calibration was cancelled.
     pub const MOUNTING_CALIBRATION_CANCEL: &str = "mounting_calibration_cancel";
+    /// The glove's `cal` stored a new hard-iron bias for the hand IMU's magnetometer (`ACK2`).
+    pub const MAGNETOMETER_CALIBRATED_HAND: &str = "magnetometer_calibrated_hand";
+    /// The same for the forearm IMU's (`ACK3`).
+    pub const MAGNETOMETER_CALIBRATED_ARM: &str = "magnetometer_calibrated_arm";
 }
 
 /// A mark between records: something done at receive time `t_s` that a replay repeats.

@@ -100,6 +100,15 @@ pub struct PoseSeen {
     pub arm: bool,
 }
 
+/// Whether each IMU's magnetometer residue has been found ([`crate::fusion::mag_residue`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct CompassCorrected {
+    /// The hand IMU's.
+    pub hand: bool,
+    /// The forearm IMU's.
+    pub arm: bool,
+}
+
 /// Where the glove check stands ([`super::EvaluationSession::glove_check`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct GloveCheck {
@@ -107,11 +116,17 @@ pub struct GloveCheck {
     pub poses: [PoseSeen; 6],
     /// Both IMUs were seen still in all six.
     pub complete: bool,
+    /// Whose hard-iron residue the poses showed: not where the field differed from pose to pose
+    /// (metal nearby), nor after a mounting calibration had started.
+    pub compass_corrected: CompassCorrected,
 }
 
 impl GloveCheck {
-    /// The check from whether each IMU was seen in each pose.
-    pub fn from_seen(seen: impl Fn(CheckPose) -> (bool, bool)) -> GloveCheck {
+    /// The check from whether each IMU was seen in each pose, and whose compass is corrected.
+    pub fn from_seen(
+        seen: impl Fn(CheckPose) -> (bool, bool),
+        compass_corrected: CompassCorrected,
+    ) -> GloveCheck {
         let poses = CheckPose::ALL.map(|pose| {
             let (hand, arm) = seen(pose);
             PoseSeen { pose, hand, arm }
@@ -119,6 +134,7 @@ impl GloveCheck {
         GloveCheck {
             complete: poses.iter().all(|p| p.hand && p.arm),
             poses,
+            compass_corrected,
         }
     }
 }
@@ -155,9 +171,12 @@ mod tests {
 
     #[test]
     fn complete_only_with_both_imus_in_every_pose() {
-        let all = GloveCheck::from_seen(|_| (true, true));
+        let all = GloveCheck::from_seen(|_| (true, true), CompassCorrected::default());
         assert!(all.complete);
-        let no_hand_fingers_down = GloveCheck::from_seen(|p| (p != CheckPose::FingersDown, true));
+        let no_hand_fingers_down = GloveCheck::from_seen(
+            |p| (p != CheckPose::FingersDown, true),
+            CompassCorrected::default(),
+        );
         assert!(!no_hand_fingers_down.complete);
         assert_eq!(no_hand_fingers_down.poses[3].pose, CheckPose::FingersDown);
         assert!(!no_hand_fingers_down.poses[3].hand && no_hand_fingers_down.poses[3].arm);

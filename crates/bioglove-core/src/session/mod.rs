@@ -69,7 +69,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use crate::euler::tait_bryan_zyx;
 use crate::fusion::{FilterConfig, ImuTracker, StrapdownSplit};
 use crate::profile::{DeviceProfile, Limb, Placement, UnknownName};
-use crate::protocol::Event;
+use crate::protocol::{Ack, Event};
 use crate::rawlog::{
     self, ExportError, FileNameError, LogDateTime, MetaError, ParseLimits, RawLogError,
     RawLogHeader, RawLogMark, RawLogReader, RawLogRecord, RawLogWriter, RollPitchYaw, marks,
@@ -89,7 +89,7 @@ mod record;
 mod setup;
 mod view;
 
-pub use glove_check::{CheckPose, GloveCheck, PoseSeen};
+pub use glove_check::{CheckPose, CompassCorrected, GloveCheck, PoseSeen};
 use quality::QualityCounts;
 pub use quality::QualityMarks;
 
@@ -348,15 +348,37 @@ impl EvaluationSession {
     }
 
     /// Feeds one decoder event: samples as [`EvaluationSession::push`]; a calibration answer
-    /// restarts the hand/arm alternation.
+    /// restarts the hand/arm alternation, and `ACK2` and `ACK3` (a new hard-iron bias stored for
+    /// the hand's and then the forearm's magnetometer) make that IMU's residue estimate start
+    /// over ([`EvaluationSession::magnetometer_calibrated`]).
     pub fn push_event(&mut self, event: &Event) {
         match event {
             Event::Sample(sample) => self.push(sample),
-            Event::Ack(_) => {
+            Event::Ack(ack) => {
                 self.stats.acks += 1;
                 self.pending_hand = None;
                 self.last_imu = None;
+                match ack {
+                    Ack::Ack1 => {}
+                    Ack::Ack2 => self.magnetometer_calibrated(ImuId::Hand),
+                    Ack::Ack3 => self.magnetometer_calibrated(ImuId::Arm),
+                }
             }
+        }
+    }
+
+    /// The glove stored a new hard-iron bias for the IMU's magnetometer: the residue the poses
+    /// showed of the old one no longer holds ([`crate::fusion::mag_residue`]). Marked in the raw
+    /// log, so that a replay does the same.
+    pub fn magnetometer_calibrated(&mut self, imu: ImuId) {
+        self.trackers[imu.index()].forget_mag_residue();
+        let name = match imu {
+            ImuId::Hand => marks::MAGNETOMETER_CALIBRATED_HAND,
+            ImuId::Arm => marks::MAGNETOMETER_CALIBRATED_ARM,
+        };
+        if let Some(t_s) = self.last_t_s {
+            // Not before the latest record, and a fixed word: the writer takes it.
+            let _ = self.log_writer.mark(t_s, name, &mut self.log);
         }
     }
 
@@ -451,12 +473,19 @@ impl EvaluationSession {
 
     /// Which poses of the glove check each IMU has been seen still in (see [`GloveCheck`]).
     pub fn glove_check(&self) -> GloveCheck {
-        GloveCheck::from_seen(|pose| {
-            (
-                self.seen_still_in(ImuId::Hand, pose),
-                self.seen_still_in(ImuId::Arm, pose),
-            )
-        })
+        let corrected = |imu: ImuId| self.mag_residue_mg(imu).is_some();
+        GloveCheck::from_seen(
+            |pose| {
+                (
+                    self.seen_still_in(ImuId::Hand, pose),
+                    self.seen_still_in(ImuId::Arm, pose),
+                )
+            },
+            CompassCorrected {
+                hand: corrected(ImuId::Hand),
+                arm: corrected(ImuId::Arm),
+            },
+        )
     }
 
     /// Whether an IMU's accelerometer offset estimate holds a still moment in `pose`.
@@ -896,6 +925,8 @@ impl EvaluationSession {
                 let _ = self.start_mounting_calibration(mark.t_s);
             }
             marks::MOUNTING_CALIBRATION_CANCEL => self.cancel_mounting_calibration(),
+            marks::MAGNETOMETER_CALIBRATED_HAND => self.magnetometer_calibrated(ImuId::Hand),
+            marks::MAGNETOMETER_CALIBRATED_ARM => self.magnetometer_calibrated(ImuId::Arm),
             _ => {}
         }
     }
