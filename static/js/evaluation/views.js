@@ -63,7 +63,7 @@ export function renderGloveCheck(root, check) {
     ? ' Compass corrected for both.'
     : ' Compass not corrected for the ' + uncorrected.join(' and ') + ' sensor'
       + (uncorrected.length > 1 ? 's' : '')
-      + ': the field changed from pose to pose (metal nearby?) or the mounting calibration came first; repeat the poses away from metal.';
+      + ': the field changed from pose to pose (metal nearby?), the glove was calibrated since, or the mounting calibration came first. Repeat the poses away from metal.';
   root.querySelector('[role=status]').textContent = check.complete
     ? 'Done: both sensors were seen still in all six poses.' + compass
     : done + ' of 6 poses done for both sensors.';

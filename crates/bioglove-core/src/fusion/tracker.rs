@@ -604,14 +604,14 @@ impl ImuTracker {
     ) -> UnitQuaternion<f64> {
         let lost_before = self.lost_frames;
         let (dt, long_gap) = self.next_dt(s.t_s);
-        let raw_mag = self.profile.mag_axes.to_sensor_axes(s.mag_mg);
+        let sensor_mag = self.profile.mag_axes.to_sensor_axes(s.mag_mg);
         let corrected;
         let s = match &mut self.accel_offset {
             Some(estimate) => {
                 let still = estimate.push_with_mag(
                     &s.accel_g,
                     &s.gyro_dps,
-                    Some(&raw_mag),
+                    Some(&sensor_mag),
                     dt,
                     lost_before,
                 );
@@ -626,11 +626,11 @@ impl ImuTracker {
             }
             None => s,
         };
-        // From here on "raw" means the reading before the gate, with the residue taken off.
         let mag = match &self.mag_residue {
-            Some(residue) => residue.correct(&raw_mag),
-            None => raw_mag,
+            Some(residue) => residue.correct(&sensor_mag),
+            None => sensor_mag,
         };
+        // The reading before the gate (used or not).
         let raw_mag = mag;
         let step_deg = (dps_to_rad_s(s.gyro_dps) * dt).norm().to_degrees();
         let step_deg = if step_deg.is_finite() {

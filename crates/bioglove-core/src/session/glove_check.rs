@@ -116,8 +116,8 @@ pub struct GloveCheck {
     pub poses: [PoseSeen; 6],
     /// Both IMUs were seen still in all six.
     pub complete: bool,
-    /// Whose hard-iron residue the poses showed: not where the field differed from pose to pose
-    /// (metal nearby), nor after a mounting calibration had started.
+    /// Whose hard-iron residue the poses showed since the glove's last `cal`: not where the field
+    /// differed from pose to pose (metal nearby), nor after a mounting calibration had started.
     pub compass_corrected: CompassCorrected,
 }
 
