@@ -124,3 +124,60 @@ async fn the_page_ticks_the_glove_check_pose_by_pose() {
     browser.close().await;
     app.finish().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mounting_calibration_before_the_poses_leaves_the_compass_and_the_page_says_why() {
+    let app = TestApp::spawn(Engine::Sqlite).await.unwrap();
+    let _f = Fixture::seed(&app.db).await;
+    let Some(browser) = Browser::start().await else {
+        app.finish().await;
+        return;
+    };
+    let c = browser.client.clone();
+    let sim = simulate(
+        &Scenario::still_poses(),
+        &SimConfig {
+            seed: 2,
+            ..SimConfig::default()
+        },
+    )
+    .unwrap();
+    sign_in_at(&c, &app.base, "a1").await;
+    open_page(&c).await;
+    start(&c, "CHK-002", "right").await;
+    connect_fake_glove(&c, &sim).await;
+    // Pressed as the first pose is held: its neutral pose takes the compass as it is then.
+    assert!(
+        wait_for(
+            &c,
+            "return !document.getElementById('calibrate-mounting').disabled",
+            10
+        )
+        .await
+    );
+    js(
+        &c,
+        "document.getElementById('calibrate-mounting').click(); return true",
+    )
+    .await;
+    assert!(
+        wait_for(
+            &c,
+            "return document.getElementById('glove-check-status').textContent.startsWith('Done')",
+            40
+        )
+        .await,
+        "{:?} / {}",
+        cells(&c).await,
+        status(&c).await
+    );
+    let said = status(&c).await;
+    assert!(
+        said.contains("Compass not corrected for the hand and forearm sensors")
+            && said.contains("the mounting calibration came first"),
+        "{said}"
+    );
+    assert_accessible(&c, "the glove check after an early mounting calibration").await;
+    browser.close().await;
+    app.finish().await;
+}

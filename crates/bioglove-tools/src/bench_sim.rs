@@ -1072,6 +1072,22 @@ mod tests {
         session.push_event(&Event::Ack(Ack::Ack3));
         assert_eq!(session.mag_residue_mg(ImuId::Arm), None);
         assert_eq!(replayed(&session), [false, false]);
+        // A mounting calibration started before the poses ends the estimation: the neutral pose
+        // takes the field's bias through the correction of that moment, which must then stay.
+        let sim = simulate(&Scenario::still_poses(), &config).unwrap();
+        let setup = EvaluationSetup::new("t", config.limb, config.placement);
+        let mut session = EvaluationSession::new(setup, 0).unwrap();
+        for_each_scored_pair(&sim, &config.profile, &mut session, |session, row| {
+            if session.mounting_procedure().is_none() {
+                session.start_mounting_calibration(row.t_s).unwrap();
+            }
+            Ok::<_, ()>(ControlFlow::Continue(()))
+        })
+        .unwrap();
+        let check = session.glove_check();
+        assert!(check.complete, "{check:?}");
+        let compass = check.compass_corrected;
+        assert!(!compass.hand && !compass.arm && compass.ended, "{check:?}");
     }
 
     #[test]
@@ -1100,7 +1116,10 @@ mod tests {
             let done = check_after(&Scenario::still_poses());
             assert!(done.complete, "{limb:?} {placement:?}: {done:?}");
             let compass = done.compass_corrected;
-            assert!(compass.hand && compass.arm, "{limb:?}: {done:?}");
+            assert!(
+                compass.hand && compass.arm && !compass.ended,
+                "{limb:?}: {done:?}"
+            );
             // Palm-down and still: that pose only, and no compass.
             let rest = check_after(&Scenario::by_name("rest").unwrap());
             assert!(!rest.complete);

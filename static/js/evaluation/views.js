@@ -59,11 +59,13 @@ export function renderGloveCheck(root, check) {
   const uncorrected = [['hand', 'hand'], ['arm', 'forearm']]
     .filter(([imu]) => !check.compass_corrected[imu])
     .map(([, name]) => name);
+  const why = check.compass_corrected.ended
+    ? ': the mounting calibration came first (its neutral pose took the compass as it was). Do the check before it next time.'
+    : ': the field changed from pose to pose (metal nearby?) or the glove was calibrated since. Repeat the poses away from metal.';
   const compass = uncorrected.length === 0
     ? ' Compass corrected for both.'
     : ' Compass not corrected for the ' + uncorrected.join(' and ') + ' sensor'
-      + (uncorrected.length > 1 ? 's' : '')
-      + ': the field changed from pose to pose (metal nearby?), the glove was calibrated since, or the mounting calibration came first. Repeat the poses away from metal.';
+      + (uncorrected.length > 1 ? 's' : '') + why;
   root.querySelector('[role=status]').textContent = check.complete
     ? 'Done: both sensors were seen still in all six poses.' + compass
     : done + ' of 6 poses done for both sensors.';

@@ -875,6 +875,11 @@ impl ImuTracker {
         }
     }
 
+    /// Whether [`ImuTracker::freeze_mag_residue`] stopped the estimation.
+    pub fn mag_residue_frozen(&self) -> bool {
+        self.mag_residue.as_ref().is_some_and(MagResidue::is_frozen)
+    }
+
     /// Forgets the hard-iron residue estimate ([`MagResidue::forget`]): the glove's `cal` has
     /// stored a new bias for this IMU's magnetometer.
     pub fn forget_mag_residue(&mut self) {

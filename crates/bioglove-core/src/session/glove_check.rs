@@ -107,6 +107,8 @@ pub struct CompassCorrected {
     pub hand: bool,
     /// The forearm IMU's.
     pub arm: bool,
+    /// A mounting calibration has started: the residues stay as they were then, found or not.
+    pub ended: bool,
 }
 
 /// Where the glove check stands ([`super::EvaluationSession::glove_check`]).

@@ -484,6 +484,7 @@ impl EvaluationSession {
             CompassCorrected {
                 hand: corrected(ImuId::Hand),
                 arm: corrected(ImuId::Arm),
+                ended: self.trackers.iter().any(ImuTracker::mag_residue_frozen),
             },
         )
     }
