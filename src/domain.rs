@@ -1,7 +1,7 @@
 //! What an evaluation is, stated once for the server: the limb and the methodology (the core's
 //! types) and the seven maxima it records, with everything the store, the pages and the demo need
 //! to know about each one. A new measure is a new [`Measure`] variant with its row in
-//! [`Measure::facts`] (plus its column in a migration); the tables, filters, detail page, queries
+//! `Measure::facts` (plus its column in a migration); the tables, filters, detail page, queries
 //! and serde names follow from it.
 
 use std::fmt;

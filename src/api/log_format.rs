@@ -6,7 +6,7 @@
 //! lines and reads each with the core's [`RawLogReader`] (behind a copy of the version line),
 //! carrying what crosses a batch boundary (line numbers, the last receive time) itself.
 //!
-//! Each batch first goes through the quick check of [`super::log_lines`], which takes the
+//! Each batch first goes through the quick check of `super::log_lines`, which takes the
 //! common valid lines without converting every field; a batch it is not sure of is read by the
 //! full check, whose verdict (and line number) is the answer.
 

@@ -3,7 +3,7 @@
 //!
 //! - [`csv`]: RFC 4180 writing with spreadsheet formulas neutralised;
 //! - [`export`]: the columns of the evaluation export and one row per evaluation;
-//! - [`reference`]: normal and functional ranges and the minimal detectable change, cited;
+//! - [`reference`](mod@reference): normal and functional ranges and the minimal detectable change, cited;
 //! - [`history`]: a patient's series, changes and limb-to-limb percentages;
 //! - [`chart`]: the trend chart as SVG;
 //! - [`quality`]: an evaluation's quality marks in a clinician's words, with doubt marks;

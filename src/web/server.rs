@@ -13,7 +13,7 @@
 //!   ([`request_timeout`], a layer in `startup::router`; raw-log uploads are exempt).
 //!
 //! hyper answers some malformed requests itself (414 URI too long, 431 headers too large) before
-//! any request reaches the router: [`HeadersOnOwnAnswers`] adds the security headers to those.
+//! any request reaches the router: `HeadersOnOwnAnswers` adds the security headers to those.
 
 use axum::Router;
 use hyper_util::rt::{TokioIo, TokioTimer};

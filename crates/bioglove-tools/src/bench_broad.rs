@@ -8,7 +8,7 @@
 //! missing) and `movement` (1 = scored).
 //!
 //! The procedure follows the dataset's reference runs:
-//! - every filter starts from the TRIAD attitude of row 0 ([`OrientationFilter::update`]
+//! - every filter starts from the TRIAD attitude of row 0 ([`bioglove_core::fusion::OrientationFilter::update`]
 //!   initialises on its first call); output row 0 is that attitude, updates start at row 1;
 //! - dt is the constant sample period (from the `t` column);
 //! - `--rate 22` emulates the glove's rate: blocks of 13 native rows (285.714/13 = 21.978 Hz),

@@ -103,7 +103,7 @@ fn centred_window(values: &[f64], window: usize, f: impl Fn(&[f64], f64) -> f64)
 }
 
 /// Bland-Altman agreement between two paired measurements (Giavarina 2015, the thesis's
-/// reference [152]): differences are `a − b`.
+/// reference \[152\]): differences are `a − b`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct BlandAltman {
     /// Number of pairs.

@@ -14,7 +14,7 @@ pub enum ExportError {
     },
 }
 
-/// Append `records` in the thesis's line format (see [`RawLog::export_thesis`]).
+/// Append `records` in the thesis's line format (see [`super::RawLog::export_thesis`]).
 pub fn export_thesis(records: &[RawLogRecord], out: &mut Vec<u8>) -> Result<(), ExportError> {
     if let Some(record) = records.iter().position(|r| r.angles_deg.is_none()) {
         return Err(ExportError::MissingAngles { record });

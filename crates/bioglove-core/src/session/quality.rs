@@ -36,7 +36,7 @@ pub struct QualityMarks {
     /// forearm was near vertical, 0…1.
     pub heading_held_share: f64,
     /// Estimated uncertainty (one standard deviation) of the wrist angles, degrees; see
-    /// [`angle_uncertainty_deg`].
+    /// `angle_uncertainty_deg` in this module.
     pub angle_uncertainty_deg: f64,
     /// Whether both IMUs had been seen still in all six poses of the glove check
     /// ([`super::GloveCheck`]): the accelerometer offset the glove's power-on calibration leaves

@@ -13,7 +13,7 @@
 //!
 //! - **the field**: each IMU's latest reading, turned into its 6D frame, points at some heading;
 //!   in the same field x is the difference of the two. That is trusted only when both IMUs see
-//!   the same strength and dip ([`FieldPair::agree`]) for [`FIELD_CONSISTENT_S`] and the value is
+//!   the same strength and dip ([`MagObservation::agrees_with`]) for [`FIELD_CONSISTENT_S`] and the value is
 //!   steady. It does not use the filters' own magnetometer references, so a field that was
 //!   disturbed when a filter started cannot lock a wrong value in (VQF keeps the reference it
 //!   started with and refuses the true field as "new" for tens of seconds);
@@ -334,7 +334,7 @@ pub struct FieldBias {
     pub cos_rad: f64,
     /// The sine term, radians.
     pub sin_rad: f64,
-    /// The forearm's roll at the neutral pose ([`forearm_roll_rad`]), radians.
+    /// The forearm's roll at the neutral pose (`forearm_roll_rad`), radians.
     pub neutral_roll_rad: f64,
     /// The roll range it was measured over, from the neutral pose's, radians.
     pub roll_range_rad: (f64, f64),
@@ -356,7 +356,7 @@ impl FieldBias {
 
 /// The field's relative heading against the wrist's kinematics while the hand is in line with
 /// the forearm: the mounting calibration's neutral pose and its palm-down-and-up step. There the
-/// true relative heading is known ([`in_line`] of the 6D segments, once the mounts are); the two
+/// true relative heading is known (`in_line` of the 6D segments, once the mounts are); the two
 /// magnetometers' hard-iron residues put their relative heading a few degrees off it, which
 /// reads as flexion thumb-up and as deviation palm-down, where the constraint cannot see the
 /// heading. The differences give a [`FieldBias`] ([`RelativeHeadingGuard::set_field_bias`]); the
