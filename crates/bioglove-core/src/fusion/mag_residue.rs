@@ -4,10 +4,13 @@
 //! `cal` takes the mid-point of each axis's minimum and maximum while the clinician waves the
 //! glove (SPEC §2); what it misses stays in every reading as a constant vector h in the sensor's
 //! axes, about 10 mG per axis in the simulator's MPU-9250 (`bioglove_sim::SensorModel`). Against
-//! a horizontal field of about 200 mG that turns each IMU's heading by a few degrees, differently
-//! in each pose, and the wrist's relative heading with it. `bench sim --seeds 6 --still-poses`,
-//! ideal conditions: 160 rows over the targets, 106 with the simulator's hard-iron residue taken
-//! away (soft iron left as drawn): it was the largest error left after the glove check.
+//! the simulator's horizontal field of 240 mG (480 mG at 60° dip) that turns each IMU's heading
+//! by up to a few degrees, differently in each pose, and the wrist's relative heading with it.
+//! `bench sim --seeds 6 --still-poses --no-mag-residue`, ideal conditions: 160 rows over the
+//! targets, 106 with the simulator's hard-iron residue taken away (soft iron left as drawn): it
+//! was the largest error left after the glove check. With this estimate (`--still-poses`): 79;
+//! after the mounting calibration 150 → 123. Without the check no scenario of the library shows
+//! enough directions, and the figures do not change.
 //!
 //! In a uniform field that does not change, a still IMU reads the same field whatever its pose:
 //! the same strength B, and the same component V along the vertical that the accelerometer shows.
@@ -28,7 +31,8 @@
 //! The estimate is taken off every reading from then on, before the tracker's gate and filter.
 //! Estimation stops when the session starts a mounting calibration (its neutral pose measures the
 //! field's relative-heading bias through the correction of that moment, which must not change
-//! after it; [`MagResidue::freeze`]).
+//! after it; [`MagResidue::freeze`]). A new `cal` makes it start over ([`MagResidue::forget`]; the
+//! session does at `ACK2` for the hand and `ACK3` for the forearm).
 
 use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector3};
 
