@@ -31,15 +31,26 @@ async fn status(c: &fantoccini::Client) -> String {
     .to_owned()
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_page_ticks_the_glove_check_pose_by_pose() {
+/// Waits until the panel says the check is done (the replay takes about 25 s).
+async fn wait_until_done(c: &fantoccini::Client) {
+    let done = wait_for(
+        c,
+        "return document.getElementById('glove-check-status').textContent.startsWith('Done')",
+        40,
+    )
+    .await;
+    assert!(done, "{:?} / {}", cells(c).await, status(c).await);
+}
+
+/// A clinician's evaluation page started for `patient`, and the simulator's six still poses
+/// (seed 2) for a fake glove to replay; `None` (the app finished) without a browser.
+async fn started_page(patient: &str) -> Option<(TestApp, Browser, bioglove_sim::Simulation)> {
     let app = TestApp::spawn(Engine::Sqlite).await.unwrap();
-    let _f = Fixture::seed(&app.db).await;
+    Fixture::seed(&app.db).await;
     let Some(browser) = Browser::start().await else {
         app.finish().await;
-        return;
+        return None;
     };
-    let c = browser.client.clone();
     let sim = simulate(
         &Scenario::still_poses(),
         &SimConfig {
@@ -48,10 +59,19 @@ async fn the_page_ticks_the_glove_check_pose_by_pose() {
         },
     )
     .unwrap();
+    let c = &browser.client;
+    sign_in_at(c, &app.base, "a1").await;
+    open_page(c).await;
+    start(c, patient, "right").await;
+    Some((app, browser, sim))
+}
 
-    sign_in_at(&c, &app.base, "a1").await;
-    open_page(&c).await;
-    start(&c, "CHK-001", "right").await;
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_page_ticks_the_glove_check_pose_by_pose() {
+    let Some((app, browser, sim)) = started_page("CHK-001").await else {
+        return;
+    };
+    let c = browser.client.clone();
     let before = cells(&c).await;
     assert_eq!(before.len(), 6);
     assert!(
@@ -86,17 +106,7 @@ async fn the_page_ticks_the_glove_check_pose_by_pose() {
             .ends_with("of 6 poses done for both sensors.")
     );
 
-    assert!(
-        wait_for(
-            &c,
-            "return document.getElementById('glove-check-status').textContent.startsWith('Done')",
-            40
-        )
-        .await,
-        "{:?} / {}",
-        cells(&c).await,
-        status(&c).await
-    );
+    wait_until_done(&c).await;
     let done = cells(&c).await;
     assert!(
         done.iter().all(|[_, h, a]| h == "✓ seen" && a == "✓ seen"),
@@ -127,24 +137,10 @@ async fn the_page_ticks_the_glove_check_pose_by_pose() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_mounting_calibration_before_the_poses_leaves_the_compass_and_the_page_says_why() {
-    let app = TestApp::spawn(Engine::Sqlite).await.unwrap();
-    let _f = Fixture::seed(&app.db).await;
-    let Some(browser) = Browser::start().await else {
-        app.finish().await;
+    let Some((app, browser, sim)) = started_page("CHK-002").await else {
         return;
     };
     let c = browser.client.clone();
-    let sim = simulate(
-        &Scenario::still_poses(),
-        &SimConfig {
-            seed: 2,
-            ..SimConfig::default()
-        },
-    )
-    .unwrap();
-    sign_in_at(&c, &app.base, "a1").await;
-    open_page(&c).await;
-    start(&c, "CHK-002", "right").await;
     connect_fake_glove(&c, &sim).await;
     // Pressed as the first pose is held: its neutral pose takes the compass as it is then.
     assert!(
@@ -160,17 +156,7 @@ async fn a_mounting_calibration_before_the_poses_leaves_the_compass_and_the_page
         "document.getElementById('calibrate-mounting').click(); return true",
     )
     .await;
-    assert!(
-        wait_for(
-            &c,
-            "return document.getElementById('glove-check-status').textContent.startsWith('Done')",
-            40
-        )
-        .await,
-        "{:?} / {}",
-        cells(&c).await,
-        status(&c).await
-    );
+    wait_until_done(&c).await;
     let said = status(&c).await;
     assert!(
         said.contains("Compass not corrected for the hand and forearm sensors")
