@@ -106,8 +106,16 @@ pub const ACCELEROMETER_OFFSET_DEG: f64 = 3.0;
 /// (1.2°); 1.7° lies between.
 pub const UNCHECKED_GLOVE_DEG: f64 = 1.7;
 
+/// Added (in quadrature) after a glove check that did not correct both compasses
+/// ([`super::CompassCorrected`]: the field changed between the poses, or the mounting calibration
+/// came first): the magnetometers' hard-iron residue stays. The same figures with
+/// `--still-poses --no-mag-residue`: 1.41° in ideal conditions (√(1.41² − 0.80²) ≈ 1.2°), 0.98°
+/// after the mounting calibration (0.4°), whose neutral pose measures part of it; 0.8° lies
+/// between.
+pub const UNCORRECTED_COMPASS_DEG: f64 = 0.8;
+
 /// An a-priori estimate of the angle uncertainty from the counts: the independent sources
-/// (base accuracy, an uncalibrated mounting, no glove check, gyro drift over the longest rejected-field run, a
+/// (base accuracy, an uncalibrated mounting, no glove check or one without both compasses, gyro drift over the longest rejected-field run, a
 /// held pronation heading weighted by its share, an unconfirmed relative heading weighted by its
 /// share, an accelerometer offset beyond the warning weighted by its share, and lost frames
 /// weighted by theirs) added in
@@ -116,16 +124,17 @@ pub(crate) fn angle_uncertainty_deg(
     counts: &QualityCounts,
     mounting_calibrated: bool,
     glove_checked: bool,
+    compass_corrected: bool,
 ) -> f64 {
     let mounting = if mounting_calibrated {
         0.0
     } else {
         UNCALIBRATED_MOUNTING_DEG
     };
-    let unchecked = if glove_checked {
-        0.0
-    } else {
-        UNCHECKED_GLOVE_DEG
+    let unchecked = match (glove_checked, compass_corrected) {
+        (false, _) => UNCHECKED_GLOVE_DEG,
+        (true, false) => UNCORRECTED_COMPASS_DEG,
+        (true, true) => 0.0,
     };
     let drift = GYRO_DRIFT_DEG_PER_S * counts.longest_rejection_s;
     let held = HELD_HEADING_DEG * share(counts.heading_held_pairs, counts.pairs);
@@ -165,6 +174,7 @@ impl QualityMarks {
         counts: &QualityCounts,
         mounting_calibrated: bool,
         glove_checked: bool,
+        compass_corrected: bool,
     ) -> Self {
         QualityMarks {
             field_rejected_share: share(counts.mag_rejected, counts.mag_readings),
@@ -182,6 +192,7 @@ impl QualityMarks {
                 counts,
                 mounting_calibrated,
                 glove_checked,
+                compass_corrected,
             ),
             glove_checked,
         }
@@ -200,15 +211,20 @@ mod tests {
             pairs: 500,
             ..QualityCounts::default()
         };
-        let calibrated = QualityMarks::from_counts(&clean, true, true);
+        let calibrated = QualityMarks::from_counts(&clean, true, true, true);
         assert_eq!(calibrated.field_rejected_share, 0.0);
         assert!((calibrated.angle_uncertainty_deg - BASE_UNCERTAINTY_DEG).abs() < 1e-12);
-        let uncalibrated = QualityMarks::from_counts(&clean, false, true);
+        let uncalibrated = QualityMarks::from_counts(&clean, false, true, true);
         // Without the glove check, the accelerometers' residue adds its share.
-        let unchecked = QualityMarks::from_counts(&clean, true, false);
+        let unchecked = QualityMarks::from_counts(&clean, true, false, false);
         assert!(!unchecked.glove_checked && calibrated.glove_checked);
         let expected = (BASE_UNCERTAINTY_DEG.powi(2) + UNCHECKED_GLOVE_DEG.powi(2)).sqrt();
         assert!((unchecked.angle_uncertainty_deg - expected).abs() < 1e-12);
+        // Checked, but with a compass left uncorrected: less than no check.
+        let compass = QualityMarks::from_counts(&clean, true, true, false);
+        let expected = (BASE_UNCERTAINTY_DEG.powi(2) + UNCORRECTED_COMPASS_DEG.powi(2)).sqrt();
+        assert!((compass.angle_uncertainty_deg - expected).abs() < 1e-12);
+        assert!(compass.angle_uncertainty_deg < unchecked.angle_uncertainty_deg);
         assert!(uncalibrated.angle_uncertainty_deg > 5.0);
         let disturbed = QualityCounts {
             mag_rejected: 250,
@@ -217,12 +233,12 @@ mod tests {
             frames_dropped: 10,
             ..clean
         };
-        let m = QualityMarks::from_counts(&disturbed, true, true);
+        let m = QualityMarks::from_counts(&disturbed, true, true, true);
         let tilted = QualityCounts {
             accel_offset_pairs: 250,
             ..clean
         };
-        let t = QualityMarks::from_counts(&tilted, true, true);
+        let t = QualityMarks::from_counts(&tilted, true, true, true);
         assert_eq!(t.accelerometer_offset_share, 0.5);
         assert!(t.angle_uncertainty_deg > calibrated.angle_uncertainty_deg + 0.5);
         assert_eq!(m.field_rejected_share, 0.25);
