@@ -841,7 +841,7 @@ impl EvaluationSession {
 
     /// The magnetometer's hard-iron residue taken off the IMU's readings, mG (sensor axes);
     /// `None` before still poses in enough directions showed it ([`crate::fusion::mag_residue`]).
-    pub fn mag_residue_mg(&self, imu: ImuId) -> Option<nalgebra::Vector3<f64>> {
+    pub fn mag_residue_mg(&self, imu: ImuId) -> Option<Vector3<f64>> {
         self.trackers[imu.index()].mag_residue_mg()
     }
 
@@ -890,8 +890,8 @@ impl EvaluationSession {
             .log_writer
             .mark(t_s, marks::MOUNTING_CALIBRATION_START, &mut self.log);
         self.last_t_s = Some(t_s);
-        // The neutral pose measures the field's bias through today's magnetometer correction:
-        // it must not move after it.
+        // The neutral pose measures the field's bias through the magnetometer correction of the
+        // moment: it must not move after it.
         for tracker in &mut self.trackers {
             tracker.freeze_mag_residue();
         }
