@@ -865,12 +865,10 @@ impl EvaluationSession {
             frames_dropped: self.stats.dropped_frames,
             ..self.quality
         };
-        let check = self.glove_check();
         QualityMarks::from_counts(
             &counts,
             self.setup.mounting_calibration.is_some(),
-            check.complete,
-            check.compass_corrected.hand && check.compass_corrected.arm,
+            &self.glove_check(),
         )
     }
 

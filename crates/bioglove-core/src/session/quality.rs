@@ -3,6 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::GloveCheck;
+
 /// Quality marks of an evaluation (or of the part of it recorded so far). Field names are stable:
 /// they are what the server stores and the API returns.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -115,23 +117,23 @@ pub const UNCHECKED_GLOVE_DEG: f64 = 1.7;
 pub const UNCORRECTED_COMPASS_DEG: f64 = 0.8;
 
 /// An a-priori estimate of the angle uncertainty from the counts: the independent sources
-/// (base accuracy, an uncalibrated mounting, no glove check or one without both compasses, gyro drift over the longest rejected-field run, a
-/// held pronation heading weighted by its share, an unconfirmed relative heading weighted by its
-/// share, an accelerometer offset beyond the warning weighted by its share, and lost frames
-/// weighted by theirs) added in
-/// quadrature. It is a figure to compare evaluations by, not a measured error.
+/// (base accuracy, an uncalibrated mounting, no glove check or one without both compasses, gyro
+/// drift over the longest rejected-field run, a held pronation heading weighted by its share, an
+/// unconfirmed relative heading weighted by its share, an accelerometer offset beyond the warning
+/// weighted by its share, and lost frames weighted by theirs) added in quadrature. It is a figure
+/// to compare evaluations by, not a measured error.
 pub(crate) fn angle_uncertainty_deg(
     counts: &QualityCounts,
     mounting_calibrated: bool,
-    glove_checked: bool,
-    compass_corrected: bool,
+    check: &GloveCheck,
 ) -> f64 {
     let mounting = if mounting_calibrated {
         0.0
     } else {
         UNCALIBRATED_MOUNTING_DEG
     };
-    let unchecked = match (glove_checked, compass_corrected) {
+    let compass = check.compass_corrected;
+    let unchecked = match (check.complete, compass.hand && compass.arm) {
         (false, _) => UNCHECKED_GLOVE_DEG,
         (true, false) => UNCORRECTED_COMPASS_DEG,
         (true, true) => 0.0,
@@ -173,8 +175,7 @@ impl QualityMarks {
     pub(crate) fn from_counts(
         counts: &QualityCounts,
         mounting_calibrated: bool,
-        glove_checked: bool,
-        compass_corrected: bool,
+        check: &GloveCheck,
     ) -> Self {
         QualityMarks {
             field_rejected_share: share(counts.mag_rejected, counts.mag_readings),
@@ -188,13 +189,8 @@ impl QualityMarks {
             ),
             mounting_calibrated,
             heading_held_share: share(counts.heading_held_pairs, counts.pairs),
-            angle_uncertainty_deg: angle_uncertainty_deg(
-                counts,
-                mounting_calibrated,
-                glove_checked,
-                compass_corrected,
-            ),
-            glove_checked,
+            angle_uncertainty_deg: angle_uncertainty_deg(counts, mounting_calibrated, check),
+            glove_checked: check.complete,
         }
     }
 }
@@ -202,26 +198,40 @@ impl QualityMarks {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::session::CompassCorrected;
 
     #[test]
     fn marks_from_counts_and_uncertainty_grows_with_each_source() {
+        // A glove check done or not, its compasses corrected or not.
+        let check = |complete: bool, compass: bool| {
+            GloveCheck::from_seen(
+                |_| (complete, complete),
+                CompassCorrected {
+                    hand: compass,
+                    arm: compass,
+                    ended: false,
+                },
+            )
+        };
+        let (done, undone, uncorrected) =
+            (check(true, true), check(false, false), check(true, false));
         let clean = QualityCounts {
             mag_readings: 1000,
             frames: 1000,
             pairs: 500,
             ..QualityCounts::default()
         };
-        let calibrated = QualityMarks::from_counts(&clean, true, true, true);
+        let calibrated = QualityMarks::from_counts(&clean, true, &done);
         assert_eq!(calibrated.field_rejected_share, 0.0);
         assert!((calibrated.angle_uncertainty_deg - BASE_UNCERTAINTY_DEG).abs() < 1e-12);
-        let uncalibrated = QualityMarks::from_counts(&clean, false, true, true);
+        let uncalibrated = QualityMarks::from_counts(&clean, false, &done);
         // Without the glove check, the accelerometers' residue adds its share.
-        let unchecked = QualityMarks::from_counts(&clean, true, false, false);
+        let unchecked = QualityMarks::from_counts(&clean, true, &undone);
         assert!(!unchecked.glove_checked && calibrated.glove_checked);
         let expected = (BASE_UNCERTAINTY_DEG.powi(2) + UNCHECKED_GLOVE_DEG.powi(2)).sqrt();
         assert!((unchecked.angle_uncertainty_deg - expected).abs() < 1e-12);
         // Checked, but with a compass left uncorrected: less than no check.
-        let compass = QualityMarks::from_counts(&clean, true, true, false);
+        let compass = QualityMarks::from_counts(&clean, true, &uncorrected);
         let expected = (BASE_UNCERTAINTY_DEG.powi(2) + UNCORRECTED_COMPASS_DEG.powi(2)).sqrt();
         assert!((compass.angle_uncertainty_deg - expected).abs() < 1e-12);
         assert!(compass.angle_uncertainty_deg < unchecked.angle_uncertainty_deg);
@@ -233,12 +243,12 @@ mod tests {
             frames_dropped: 10,
             ..clean
         };
-        let m = QualityMarks::from_counts(&disturbed, true, true, true);
+        let m = QualityMarks::from_counts(&disturbed, true, &done);
         let tilted = QualityCounts {
             accel_offset_pairs: 250,
             ..clean
         };
-        let t = QualityMarks::from_counts(&tilted, true, true, true);
+        let t = QualityMarks::from_counts(&tilted, true, &done);
         assert_eq!(t.accelerometer_offset_share, 0.5);
         assert!(t.angle_uncertainty_deg > calibrated.angle_uncertainty_deg + 0.5);
         assert_eq!(m.field_rejected_share, 0.25);
